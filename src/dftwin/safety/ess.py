@@ -14,8 +14,10 @@ interconnected with it (section "Unified Engine Controls (UEC) system").
    is (nearly) fully open, or manifold pressure not above the charge air
    pressure plus a margin (no gas can enter the cylinders);
 4. ``gas_pressure_high``: manifold pressure above its setpoint by a limit;
-5. ``gas_leak``: the engine-room gas detector (:func:`gas_detector_lel`)
-   above its % LEL limit;
+5. ``gas_leak``: the gas detector in the ventilation outlet of the
+   double-walled gas pipe (:mod:`dftwin.safety.gas_detection`; without its
+   reading, the engine-room dilution model :func:`gas_detector_lel`) above
+   its % LEL limit (IGF Code: 40 % LEL);
 6. ``lambda_low`` / ``lambda_high``: air-fuel equivalence ratio outside its
    safe window (knock / misfire).
 
@@ -150,6 +152,7 @@ class GasSafety:
         setpoints: Mapping[str, float],
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
+        lel: float | None = None,
     ) -> dict[str, str | None]:
         """Which trip conditions hold now, without delays.
 
@@ -167,6 +170,12 @@ class GasSafety:
         load : float, optional
             Demanded load [% of MCR]; limits the lambda window to its load
             range when given.
+        lel : float, optional
+            Reading of the gas detector in the ventilation outlet of the
+            double-walled gas pipe [% LEL]
+            (:class:`dftwin.safety.gas_detection.AnnularSpaceGasDetector`);
+            None: the engine-room dilution model :func:`gas_detector_lel` of
+            ``gas_leak_kg_s``.
 
         Returns
         -------
@@ -206,11 +215,14 @@ class GasSafety:
                     f"GVU supply loss: gas manifold pressure {p:.3f} bar not above charge air pressure "
                     f"{pa:.3f} bar + {c.charge_air_margin:g} bar"
                 )
-        if gas_leak_kg_s > 0.0:
-            lel = gas_detector_lel(gas_leak_kg_s, c)
-            if lel > c.lel_limit:
+        if lel is not None:
+            if lel == lel and lel > c.lel_limit:
+                out["gas_leak"] = f"gas leak: double-walled gas pipe detector {lel:.1f} % LEL > {c.lel_limit:g} % LEL"
+        elif gas_leak_kg_s > 0.0:
+            room = gas_detector_lel(gas_leak_kg_s, c)
+            if room > c.lel_limit:
                 out["gas_leak"] = (
-                    f"gas leak: detector {lel:.1f} % LEL > {c.lel_limit:g} % LEL (leak {gas_leak_kg_s:.3g} kg/s)"
+                    f"gas leak: detector {room:.1f} % LEL > {c.lel_limit:g} % LEL (leak {gas_leak_kg_s:.3g} kg/s)"
                 )
         lam = measured.get(LAMBDA)
         lam_on = load is None or c.lambda_load_range is None or (
@@ -232,6 +244,7 @@ class GasSafety:
         setpoints: Mapping[str, float],
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
+        lel: float | None = None,
     ) -> list[dict]:
         """Evaluate the gas-safety conditions at engine time ``t``.
 
@@ -250,6 +263,8 @@ class GasSafety:
             Gas leak rate into the engine room [kg/s] (from the FOS).
         load : float, optional
             Demanded load [% of MCR] (lambda window load range).
+        lel : float, optional
+            Gas detector reading [% LEL] (see :meth:`conditions`).
 
         Returns
         -------
@@ -268,7 +283,7 @@ class GasSafety:
             for k in self._since:
                 self._since[k] = None
             return []
-        now = self.conditions(measured, setpoints, gas_leak_kg_s, load)
+        now = self.conditions(measured, setpoints, gas_leak_kg_s, load, lel)
         hit: str | None = None
         for name in self.CONDITIONS:
             reason = now[name]

@@ -321,7 +321,8 @@ def load_ess_config(path: str | Path | None = None) -> EssConfig:
         source, or an inconsistent window (``lambda low >= high``).
     """
     raw, where = _read(path, "ess.toml")
-    sections = {s for s, _ in _ESS_FIELDS}
+    fields = {**_ESS_FIELDS, **_GAS_FIELDS}
+    sections = {s for s, _ in fields}
     unknown = set(raw) - sections
     if unknown:
         raise DftwinInputError(f"{where}: unknown section(s) {sorted(unknown)}; allowed: {sorted(sections)}")
@@ -330,7 +331,7 @@ def load_ess_config(path: str | Path | None = None) -> EssConfig:
     for sec in sections:
         d = raw.get(sec, {})
         src = d.get("source", {})
-        allowed = {k for s, k in _ESS_FIELDS if s == sec} | {"source", "description"}
+        allowed = {k for s, k in fields if s == sec} | {"source", "description"}
         bad = set(d) - allowed
         if bad:
             raise DftwinInputError(f"{where}: [{sec}] unknown key(s) {sorted(bad)}; allowed: {sorted(allowed)}")
@@ -364,3 +365,136 @@ def load_ess_config(path: str | Path | None = None) -> EssConfig:
     if not values["pressure_low_deviation"] < 0.0 < values["pressure_high_deviation"]:
         raise DftwinInputError(f"{where}: gas pressure trip deviations must be low < 0 < high")
     return EssConfig(**values, source=sources)
+
+
+@dataclass(frozen=True)
+class GasDetectionConfig:
+    """Gas detection of the ventilated double-walled gas pipe (``data/ess.toml``).
+
+    Parameters
+    ----------
+    alarm_lel : float
+        AMS gas-detection alarm above this reading [% LEL] ...
+    alarm_delay : float
+        ... for this long [s].
+    alarm_hysteresis : float
+        The reading must fall this far below ``alarm_lel`` to clear [% LEL] ...
+    alarm_clear_delay : float
+        ... for this long [s].
+    annular_volume : float
+        Volume of the ventilated annular space around the gas pipe and
+        manifold [m3].
+    air_changes_per_hour : float
+        Extraction capacity of its ventilation fan [1/h].
+    gas_density : float
+        Gas density at annular-space conditions [kg/m3].
+    lel : float
+        Lower explosive limit of the gas in air [vol %].
+    detector_time_constant : float
+        First-order time constant of the gas detector [s].
+    detector_range : float
+        Top of the detector's measuring range [% LEL].
+    meter_noise : float
+        GVU flow meter noise, 1 sigma [fraction of reading].
+    balance_window : float
+        Averaging window of the GVU mass balance [s].
+    balance_relative : float
+        Imbalance threshold, fraction of the admitted gas [-] ...
+    balance_absolute : float
+        ... but at least this [kg/s] ...
+    balance_delay : float
+        ... over consecutive windows for this long [s].
+    source : Mapping[str, str]
+        Where each number comes from, ``"<section>.<key>"`` -> text.
+    """
+
+    alarm_lel: float
+    alarm_delay: float
+    alarm_hysteresis: float
+    alarm_clear_delay: float
+    annular_volume: float
+    air_changes_per_hour: float
+    gas_density: float
+    lel: float
+    detector_time_constant: float
+    detector_range: float
+    meter_noise: float
+    balance_window: float
+    balance_relative: float
+    balance_absolute: float
+    balance_delay: float
+    source: Mapping[str, str] = field(default_factory=dict, compare=False)
+
+
+#: (section, key in ess.toml) -> GasDetectionConfig field
+_GAS_FIELDS: dict[tuple[str, str], str] = {
+    ("gas_leak", "alarm_lel"): "alarm_lel",
+    ("gas_leak", "alarm_delay"): "alarm_delay",
+    ("gas_leak", "alarm_hysteresis"): "alarm_hysteresis",
+    ("gas_leak", "alarm_clear_delay"): "alarm_clear_delay",
+    ("double_wall_ventilation", "annular_volume"): "annular_volume",
+    ("double_wall_ventilation", "air_changes_per_hour"): "air_changes_per_hour",
+    ("double_wall_ventilation", "gas_density"): "gas_density",
+    ("double_wall_ventilation", "lel"): "lel",
+    ("double_wall_ventilation", "detector_time_constant"): "detector_time_constant",
+    ("double_wall_ventilation", "detector_range"): "detector_range",
+    ("gvu_flow_balance", "meter_noise"): "meter_noise",
+    ("gvu_flow_balance", "window"): "balance_window",
+    ("gvu_flow_balance", "relative"): "balance_relative",
+    ("gvu_flow_balance", "absolute"): "balance_absolute",
+    ("gvu_flow_balance", "delay"): "balance_delay",
+}
+_GAS_POSITIVE = {"annular_volume", "air_changes_per_hour", "gas_density", "lel", "detector_time_constant",
+                 "detector_range", "balance_window", "balance_absolute"}
+
+_gas_cache: GasDetectionConfig | None = None
+
+
+def load_gas_detection_config(path: str | Path | None = None) -> GasDetectionConfig:
+    """Read the gas-detection numbers of ``data/ess.toml`` (or another ESS file).
+
+    Parameters
+    ----------
+    path : str | Path | None
+        A TOML file; None: ``dftwin/data/ess.toml`` (read once).
+
+    Returns
+    -------
+    GasDetectionConfig
+
+    Raises
+    ------
+    DftwinInputError
+        A missing key, a number without a source, a value out of range, or an
+        alarm level not below the ESS trip level.
+    """
+    global _gas_cache
+    if path is None and _gas_cache is not None:
+        return _gas_cache
+    raw, where = _read(path, "ess.toml")
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    for (sec, key), fname in _GAS_FIELDS.items():
+        d = raw.get(sec, {})
+        if key not in d:
+            raise DftwinInputError(f"{where}: [{sec}] missing key {key!r}")
+        src = d.get("source", {})
+        if not src.get(key):
+            raise DftwinInputError(f"{where}: [{sec}] no source for {key!r} (add source.{key} = \"...\")")
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise DftwinInputError(f"{where}: [{sec}] {key} must be a finite number, got {v!r}")
+        v = float(v)
+        if fname in _GAS_POSITIVE and not v > 0.0:
+            raise DftwinInputError(f"{where}: [{sec}] {key} must be > 0, got {v}")
+        if v < 0.0:
+            raise DftwinInputError(f"{where}: [{sec}] {key} must be >= 0, got {v}")
+        values[fname] = v
+        sources[f"{sec}.{key}"] = src[key]
+    trip = raw.get("gas_leak", {}).get("lel_limit")
+    if isinstance(trip, (int, float)) and not values["alarm_lel"] < float(trip):
+        raise DftwinInputError(f"{where}: [gas_leak] alarm_lel must be below lel_limit ({trip:g} % LEL)")
+    cfg = GasDetectionConfig(**values, source=sources)
+    if path is None:
+        _gas_cache = cfg
+    return cfg

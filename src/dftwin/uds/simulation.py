@@ -31,6 +31,7 @@ from ..faults.degradation import DegradationSchedule, health_columns
 from ..faults.injector import FaultInjector
 from ..safety.ams import AlarmMonitor
 from ..safety.ess import GasSafety
+from ..safety.gas_detection import GasLeakMonitor
 from ..safety.overspeed import OverspeedTrip
 from ..scenario import Scenario
 from ..signals import MODES, MONITORED, SENSORS
@@ -189,6 +190,9 @@ class UnifiedDigitalSystem:
         self.degradation = DegradationSchedule(scenario.degradations)
         self.ams = AlarmMonitor()
         self.ess = GasSafety()
+        pl = self.twin.plant
+        #: Gas detection in the double-walled gas pipe ventilation and the GVU mass balance (data/ess.toml).
+        self.gas_monitor = GasLeakMonitor(pl.v_gm * 1e5 / (pl.r_gas * pl.t_gas), seed=scenario.seed)
         self.eds = None
         self.notices: list[str] = []
         if scenario.uds_enabled:
@@ -490,15 +494,44 @@ class UnifiedDigitalSystem:
             self.alarms.append({"time": ev["time"], "signal": ev["signal"], "level": ev["level"], "state": ev["state"]})
         if self.ams.shutdown and self.shutdown_time is None:
             self._shutdown(t, "AMS", "engine shutdown: fuel cut off")
+        leak = self.fos.gas_leak(t) if gas else 0.0  # diesel mode: gas supply shut off, pipe vented
+        self._gas_detection(t, leak, gas, out)
         if gas:
-            leak = self.fos.gas_leak(t)
             tw.gas_leak[0] = leak
-            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0])):
+            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0]),
+                                      lel=self.gas_monitor.reading):
                 self._emit(ev)
             if self.ess.trip_requested:
                 self._transfer_to_diesel(t, self.ess.trip_reason or "gas trip", self._rec)
                 self.ess.acknowledge()
                 tw.gas_leak[0] = 0.0  # gas supply shut off: the leak stops
+
+    def _gas_detection(self, t: float, leak: float, gas: bool, out: dict) -> None:
+        """Double-walled pipe gas detector (AMS alarm at 20 % LEL) and GVU mass balance: one detection per leak."""
+        found = self.gas_monitor.update(t, self.dt, leak, gas_mode=gas, gvu_flow=float(out.get("gvu_mass_flow", math.nan)),
+                                        admitted=float(out.get("gas_mass_flow", math.nan)),
+                                        manifold_pressure=float(self.measured.get("gas_manifold_pressure", math.nan)))
+        for f in found:
+            if f["what"] == "alarm_cleared":
+                ev = {"time": t, "source": "AMS", "kind": "alarm", "signal": "gas_leak", "severity": "alarm",
+                      "level": "alarm", "state": "cleared", "message": f"ALARM gas_detection cleared: {f['message']}",
+                      "name": "gas_detection"}
+                self.ams.log.append(ev)
+                self._emit(ev)
+                self.alarms.append({"time": t, "signal": "gas_leak", "level": "alarm", "state": "cleared"})
+                continue
+            name = "gas_detection" if f["what"] == "alarm_raised" else "gas_flow_imbalance"
+            if f["detection"]:
+                self.loop_detections.append({"time": t, "signal": "gas_leak", "classification": "mechanical_failure",
+                                             "kind": name, "component": "gas_piping", "source": "ESS", "deviation": None,
+                                             "message": f["message"]})
+            if f["what"] == "alarm_raised":
+                self._ams_external(t, name, "gas_leak", "alarm", f["message"])
+            elif f["detection"]:
+                self._ams_external(t, name, "gas_leak", "warning", f["message"])
+            else:
+                self._emit({"time": t, "source": "ESS", "kind": "notice", "signal": "gas_leak", "severity": "warning",
+                            "message": f["message"]})
 
     def _actuator_pairs(self) -> dict[str, tuple[float, float]]:
         """Command and position of every actuator [% of full scale; GAV: command vs delivered duration]."""
