@@ -1,11 +1,14 @@
-"""Loop-side actuator watch: command versus position of every fuel and air actuator.
+"""Loop-side actuator watch: command versus position of every fuel, air and gas actuator.
 
-Used by the UDS loop when the EDS does not run (with the EDS, its own actuator
-monitor gets the same command/position pairs). An actuator whose position (for
-the gas admission valves: the delivered opening duration) differs from its
+The ECS's own watch of the fuel rack, the gas admission valves (GAVs), the
+exhaust waste gate (EWG) and the GVU control valve; it runs whether the EDS
+runs or not (the EDS's actuator monitor gets the same command/position pairs,
+and suspends its corrections while any error lasts). An actuator whose
+position (for the GAVs: the delivered opening duration) differs from its
 command by more than ``threshold`` per cent of full scale for
-``response_time`` seconds is an actuator fault. Thresholds:
-``data/protection.toml`` ``[actuator_watch]``.
+``response_time`` seconds is an actuator fault (latched). Per-actuator
+thresholds in ``overrides``. Numbers: ``data/protection.toml``
+``[actuator_watch]``.
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ class ActuatorWatch:
     def __init__(self, config: dict, dt: float = 0.02) -> None:
         self.threshold = float(config["threshold"])
         self.response_time = float(config["response_time"])
+        #: {actuator: (threshold [% of full scale], response time [s])} where it differs from the default.
+        self.overrides = {name: (float(v.get("threshold", self.threshold)), float(v.get("response_time", self.response_time)))
+                          for name, v in (config.get("overrides") or {}).items() if name != "source"}
         self._since: dict[str, float] = {}
         self.faulty: dict[str, float] = {}
         lag = config.get("lag")
@@ -65,6 +71,10 @@ class ActuatorWatch:
                     new.append((name, r))
         return new
 
+    def limits(self, name: str) -> tuple[float, float]:
+        """(threshold [% of full scale], response time [s]) of actuator ``name``."""
+        return self.overrides.get(name, (self.threshold, self.response_time))
+
     def update(self, t: float, pairs: dict[str, tuple[float, float]]) -> list[tuple[str, float]]:
         """Check ``{name: (command, position)}`` [% of full scale]; return newly faulty ``(name, error)``."""
         new = []
@@ -72,9 +82,10 @@ class ActuatorWatch:
             if name in self.faulty or not (math.isfinite(cmd) and math.isfinite(pos)):
                 continue
             err = pos - cmd
-            if abs(err) > self.threshold:
+            thr, resp = self.limits(name)
+            if abs(err) > thr:
                 s = self._since.setdefault(name, t)
-                if t - s >= self.response_time - 1e-9:
+                if t - s >= resp - 1e-9:
                     self.faulty[name] = err
                     new.append((name, err))
             else:

@@ -42,3 +42,54 @@ class LoadAcceptance:
             a = max(demand, a - down * dt)
         self.applied = a
         return a
+
+
+class FuelFaultLoadShare:
+    """Load share of a set whose fuel actuator does not follow its command.
+
+    The governor has lost its authority, so the power management system
+    holds the bus frequency by moving load between this set and the other
+    sets (or the consumers): a speed droop with a slow frequency restoration,
+    the load share the PMS commands of a set in parallel operation::
+
+        e      = (n - n_set) / n_set                          [pu]
+        L_ref += 100 e / droop * dt / reset_time              [% MCR]
+        L      = lag(clip(L_ref + 100 e / droop, 0, max_load))
+
+    The speed ``n`` is the vote of the independent pickups. With a constant
+    torque load the held fuel actuator fixes the engine torque; the droop
+    makes the load torque rise with speed, so the set settles where its
+    torque is carried (a bang-bang shed-and-restore along the loading ramps
+    limit-cycles instead: twin, fuel rack held at 50 % at 80 % load, the speed
+    swung 469 -> 591 rpm). Numbers: ``data/protection.toml``
+    ``[load_acceptance]`` ``fuel_fault_*``.
+
+    Parameters
+    ----------
+    config : dict
+        ``fuel_fault_droop`` [pu], ``fuel_fault_reset_time`` [s],
+        ``fuel_fault_lag`` [s], ``fuel_fault_max_load`` [% MCR].
+    initial : float
+        Load when the fault is confirmed [% MCR].
+    """
+
+    def __init__(self, config: dict, initial: float) -> None:
+        self.droop = float(config["fuel_fault_droop"])
+        self.reset_time = float(config["fuel_fault_reset_time"])
+        self.lag = float(config["fuel_fault_lag"])
+        self.max_load = float(config["fuel_fault_max_load"])
+        self.reference = float(initial)
+        self.applied = float(initial)
+
+    def update(self, speed: float, setpoint: float, dt: float) -> float:
+        """Load share [% MCR] after one step ``dt`` [s] at the voted ``speed`` and its ``setpoint`` [rpm]."""
+        import math
+
+        if not (math.isfinite(speed) and setpoint > 0.0):
+            return self.applied
+        e = (speed - setpoint) / setpoint
+        share = 100.0 * e / self.droop
+        self.reference = min(max(self.reference + share * dt / self.reset_time, 0.0), self.max_load)
+        target = min(max(self.reference + share, 0.0), self.max_load)
+        self.applied += (target - self.applied) * (1.0 - math.exp(-dt / self.lag))
+        return self.applied

@@ -19,7 +19,10 @@ interconnected with it (section "Unified Engine Controls (UEC) system").
    reading, the engine-room dilution model :func:`gas_detector_lel`) above
    its % LEL limit (IGF Code: 40 % LEL);
 6. ``lambda_low`` / ``lambda_high``: air-fuel equivalence ratio outside its
-   safe window (knock / misfire).
+   safe window (knock / misfire);
+7. ``gas_valve_fault``: the ECS's actuator watch reports that a gas
+   admission valve or the GVU control valve does not follow its command
+   (gas dosing or gas pressure control lost).
 
 Each condition must hold without interruption for its delay. The first that
 does requests a gas trip: one event, ``trip_requested`` set and latched.
@@ -29,7 +32,7 @@ Thresholds: ``data/ess.toml`` (:class:`dftwin.safety.limits.EssConfig`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 from dftwin.safety.limits import EssConfig, load_ess_config
@@ -106,8 +109,11 @@ class GasSafety:
 
     CONDITIONS: tuple[str, ...] = (
         "sensor_failure", "gas_pressure_low", "gvu_supply_loss", "charge_air_margin",
-        "gas_pressure_high", "gas_leak", "lambda_low", "lambda_high",
+        "gas_pressure_high", "gas_leak", "lambda_low", "lambda_high", "gas_valve_fault",
     )  # fmt: skip
+
+    #: Actuators whose command-following fault is a gas trip.
+    GAS_VALVES: tuple[str, ...] = ("gas_admission_valve", "gvu_valve")
 
     def __init__(self, config: EssConfig | str | Path | None = None) -> None:
         if config is None:
@@ -125,11 +131,12 @@ class GasSafety:
             "gas_leak": c.leak_delay,
             "lambda_low": c.lambda_delay,
             "lambda_high": c.lambda_delay,
+            "gas_valve_fault": c.valve_fault_delay,
         }
         self._signal = {
             "sensor_failure": P_GAS, "gas_pressure_low": P_GAS, "gvu_supply_loss": P_GAS,
             "charge_air_margin": P_GAS, "gas_pressure_high": P_GAS, "gas_leak": "gas_leak",
-            "lambda_low": LAMBDA, "lambda_high": LAMBDA,
+            "lambda_low": LAMBDA, "lambda_high": LAMBDA, "gas_valve_fault": "gas_admission_valve",
         }  # fmt: skip
         rng = SIGNALS[P_GAS].range
         self._p_gas_low = rng[0] if rng is not None else float("-inf")
@@ -153,6 +160,7 @@ class GasSafety:
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
         lel: float | None = None,
+        valve_faults: Collection[str] = (),
     ) -> dict[str, str | None]:
         """Which trip conditions hold now, without delays.
 
@@ -176,6 +184,10 @@ class GasSafety:
             (:class:`dftwin.safety.gas_detection.AnnularSpaceGasDetector`);
             None: the engine-room dilution model :func:`gas_detector_lel` of
             ``gas_leak_kg_s``.
+        valve_faults : collection of str, optional
+            Actuators the ECS's actuator watch reports as not following their
+            command; a gas admission valve or the GVU valve among them holds
+            ``gas_valve_fault``.
 
         Returns
         -------
@@ -233,6 +245,10 @@ class GasSafety:
                 out["lambda_low"] = f"lambda {lam:.3f} below {c.lambda_low:g} (knock risk)"
             elif lam > c.lambda_high:
                 out["lambda_high"] = f"lambda {lam:.3f} above {c.lambda_high:g} (misfire risk)"
+        bad = [v for v in self.GAS_VALVES if v in valve_faults]
+        if bad:
+            out["gas_valve_fault"] = (f"{' and '.join(b.replace('_', ' ') for b in bad)} not following its command "
+                                      "(actuator fault): gas dosing / gas pressure control lost")
         return out
 
     def update(
@@ -245,6 +261,7 @@ class GasSafety:
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
         lel: float | None = None,
+        valve_faults: Collection[str] = (),
     ) -> list[dict]:
         """Evaluate the gas-safety conditions at engine time ``t``.
 
@@ -265,6 +282,8 @@ class GasSafety:
             Demanded load [% of MCR] (lambda window load range).
         lel : float, optional
             Gas detector reading [% LEL] (see :meth:`conditions`).
+        valve_faults : collection of str, optional
+            Actuators not following their command (see :meth:`conditions`).
 
         Returns
         -------
@@ -283,7 +302,7 @@ class GasSafety:
             for k in self._since:
                 self._since[k] = None
             return []
-        now = self.conditions(measured, setpoints, gas_leak_kg_s, load, lel)
+        now = self.conditions(measured, setpoints, gas_leak_kg_s, load, lel, valve_faults)
         hit: str | None = None
         for name in self.CONDITIONS:
             reason = now[name]
@@ -300,8 +319,11 @@ class GasSafety:
         self.trip_requested = True
         self.trip_reason = reason
         self.trip_condition = hit
+        signal = self._signal[hit]
+        if hit == "gas_valve_fault":
+            signal = next(v for v in self.GAS_VALVES if v in valve_faults)
         ev = dict(
-            time=t, source="ESS", kind="gas_trip", signal=self._signal[hit], severity="alarm",
+            time=t, source="ESS", kind="gas_trip", signal=signal, severity="alarm",
             message=f"ESS {reason}", condition=hit,
         )  # fmt: skip
         self.log.append(ev)

@@ -247,6 +247,9 @@ class EssConfig:
     sensor_failure_delay : float
         Gas manifold pressure sensor NaN, missing or below its transmitter
         range for this long [s].
+    valve_fault_delay : float
+        A gas admission valve or the GVU valve reported not following its
+        command for this long [s] (the watch has already confirmed it).
     source : Mapping[str, str]
         Where each number comes from, ``"<section>.<key>"`` -> text.
     """
@@ -271,6 +274,7 @@ class EssConfig:
     lambda_delay: float
     lambda_load_range: tuple[float, float] | None
     sensor_failure_delay: float
+    valve_fault_delay: float = 0.0
     source: Mapping[str, str] = field(default_factory=dict, compare=False)
 
 
@@ -296,6 +300,7 @@ _ESS_FIELDS: dict[tuple[str, str], str] = {
     ("lambda", "delay"): "lambda_delay",
     ("lambda", "load_range"): "lambda_load_range",
     ("sensor_failure", "delay"): "sensor_failure_delay",
+    ("gas_valve_fault", "delay"): "valve_fault_delay",
 }
 _OPTIONAL = {("lambda", "load_range")}
 _POSITIVE = {"room_volume", "air_changes_per_hour", "gas_density", "lel"}

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..control.actuator_watch import ActuatorWatch
-from ..control.load_acceptance import LoadAcceptance
+from ..control.load_acceptance import FuelFaultLoadShare, LoadAcceptance
 from ..control.protection_config import load_protection_config
 from ..control.sensor_supervisor import ControlSensorSupervisor
 from ..engine.plant import EWG, GVU, RACK
@@ -230,6 +230,7 @@ class UnifiedDigitalSystem:
         self.acceptance = LoadAcceptance(prot["load_acceptance"], scenario.load_at(0.0))
         self.actuator_watch = ActuatorWatch(prot["actuator_watch"], dt)
         self.load_demanded = scenario.load_at(0.0)
+        self._fuel_share: FuelFaultLoadShare | None = None
         self.load_limits: list[dict] = []
         self.loop_detections: list[dict] = []
         self._ramping = False
@@ -342,22 +343,19 @@ class UnifiedDigitalSystem:
         """Demanded load -> the load the engine accepts (loading ramp), set on the twin."""
         tw = self.twin
         demand = self.scenario.load_at(t)
-        fuel_faulty = bool(self._actuator_faulty() & {"fuel_rack", "gas_admission_valve"})
+        gas = bool(tw.gas_mode[0])
+        # the fuel actuator of the running mode does not follow its command (after a gas trip the diesel rack
+        # carries the engine again)
+        fuel_faulty = ("gas_admission_valve" if gas else "fuel_rack") in self._actuator_faulty()
         if t == 0.0:
             applied = self.acceptance.applied
         elif fuel_faulty:
-            # a fuel actuator that does not follow: the engine takes no more load, and sheds load along the
-            # unloading ramp while its speed sags (the PMS load reduction the class rules ask for), and takes
-            # load back (up to the demand) while the speed is high
-            band = self.acceptance.speed_band * tw.ecs.governor.setpoint
-            n = self.supervisor.speed_vote
-            target = self.acceptance.applied
-            if math.isfinite(n) and n < tw.ecs.governor.setpoint - band:
-                target = 0.0
-            elif math.isfinite(n) and n > tw.ecs.governor.setpoint + band:
-                target = demand
-            applied = self.acceptance.update(min(target, demand) if target < self.acceptance.applied else target,
-                                             bool(tw.gas_mode[0]), self.dt)
+            # the governor has lost its authority: the PMS holds the frequency by the set's load share
+            # (droop with frequency restoration, dftwin.control.load_acceptance.FuelFaultLoadShare)
+            if self._fuel_share is None:
+                self._fuel_share = FuelFaultLoadShare(self._prot["load_acceptance"], self.acceptance.applied)
+            applied = self._fuel_share.update(self.supervisor.speed_vote, tw.ecs.governor.setpoint, self.dt)
+            self.acceptance.applied = applied
         else:
             applied = self.acceptance.update(demand, bool(tw.gas_mode[0]), self.dt)
         self.load_demanded = demand
@@ -499,7 +497,7 @@ class UnifiedDigitalSystem:
         if gas:
             tw.gas_leak[0] = leak
             for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0]),
-                                      lel=self.gas_monitor.reading):
+                                      lel=self.gas_monitor.reading, valve_faults=self._actuator_faulty()):
                 self._emit(ev)
             if self.ess.trip_requested:
                 self._transfer_to_diesel(t, self.ess.trip_reason or "gas trip", self._rec)
@@ -548,20 +546,18 @@ class UnifiedDigitalSystem:
         }
 
     def _watch_actuators(self, t: float) -> None:
-        """Loop-side actuator watch: the fuel actuators' lag always (a lag makes the governor hunt: the ECS
-        reports it and detunes the governor), command vs position when the EDS does not run (the EDS's own
-        monitor does it otherwise)."""
+        """Loop-side actuator watch, with or without the EDS: the fuel actuators' lag (a lag makes the governor
+        hunt: the ECS reports it and detunes the governor) and command vs position of every actuator (a gas
+        valve that does not follow is an ESS gas trip; the EDS's own monitor suspends its corrections)."""
         pairs = self._actuator_pairs()
         if not self._hunting_warned:
             for name, r in self.actuator_watch.update_lag(pairs):
                 if self.eds is None or name not in self._actuator_faulty():
                     self._report_fuel_actuator_lag(t, name, r)
                 break
-        if self.eds is not None:
-            return
         for name, err in self.actuator_watch.update(t, pairs):
             msg = (f"{name.replace('_', ' ')} does not follow its command (error {err:+.1f} % of full scale for "
-                   f"{self.actuator_watch.response_time:g} s): actuator fault")
+                   f"{self.actuator_watch.limits(name)[1]:g} s): actuator fault; no sensor correction while it lasts")
             self.loop_detections.append({"time": t, "signal": name, "classification": "actuator_fault", "kind": "command",
                                          "source": "ECS", "deviation": err / 100.0, "message": msg})
             self._emit({"time": t, "source": "ECS", "kind": "actuator_fault", "signal": name, "severity": "alarm",
@@ -578,7 +574,9 @@ class UnifiedDigitalSystem:
         return view
 
     def _eds_cycle(self, t: float, out: dict) -> None:
-        if self.eds is None or t + 1e-9 < self._next_eds:
+        # the EDS diagnoses a running engine: after a shutdown (fuel cut off) the engine runs down and its
+        # readings leave their ranges without any sensor being at fault
+        if self.eds is None or t + 1e-9 < self._next_eds or self.shutdown_time is not None:
             return
         self._next_eds = t + self.eds_period
         view = self._eds_view(out)
@@ -703,9 +701,11 @@ class UnifiedDigitalSystem:
             d["degradations_true"] = self.degradation.health_index(float(self.twin.time))
         if self.eds is not None:
             # one detection per cause: the EDS's echo of a failure the loop reported (set_sensor_status) is dropped
+            # and an actuator fault the ECS's own watch reported is not reported twice
             mine = {(x["signal"], x["classification"]) for x in self.loop_detections}
-            eds_dets = [x for x in self.eds.detections if not (x.get("source") == "control-sensor validation"
-                                                                and (x["signal"], x["classification"]) in mine)]
+            eds_dets = [x for x in self.eds.detections if not (
+                (x.get("source") == "control-sensor validation" or x["classification"] == "actuator_fault")
+                and (x["signal"], x["classification"]) in mine)]
             d["detections"] = sorted(eds_dets + self.loop_detections, key=lambda x: x["time"])
             d["corrections"] = list(self.eds.corrections)
             d["messages"] = list(self.eds.messages)
