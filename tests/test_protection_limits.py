@@ -24,6 +24,23 @@ LIMITS = load_alarm_limits()
 _NOMINAL: dict = {}
 
 
+#: Limits driven through a held GVU valve: the actuator watch sees the valve not following its command within
+#: 1 s and the ESS trips on gas_valve_fault before the pressure limit's delay (tested below); to show that the
+#: pressure limit itself acts in the loop, these runs take the valve-fault trip out of the ESS.
+GVU_FORCED = {"gas_manifold_pressure_deviation_low", "gas_manifold_pressure_deviation_high"}
+
+
+def _without_valve_fault_trip(monkeypatch):
+    import dataclasses
+
+    import dftwin.uds.simulation as sim
+    from dftwin.safety.ess import GasSafety
+    from dftwin.safety.limits import load_ess_config
+
+    cfg = dataclasses.replace(load_ess_config(), valve_fault_delay=1e9)
+    monkeypatch.setattr(sim, "GasSafety", lambda: GasSafety(cfg))
+
+
 def _run(mode, load, faults, duration=30.0):
     sc = Scenario(name="t", duration=duration, operating_point=OperatingPoint(mode, load), uds_enabled=False,
                   faults=tuple(faults))
@@ -65,8 +82,9 @@ def _forcing(limit):
         load = min(max(load, limit.load_range[0]), limit.load_range[1])
     high = limit.direction == "high"
     if limit.signal == "engine_speed":
-        # the speed limits are on the true shaft speed: a held fuel rack drives it
-        return mode, (30.0 if high else 75.0), [FaultSpec("fuel_rack", "hold", 100.0 if high else 20.0, 12.0)]
+        # the speed limits are on the true shaft speed: a held fuel rack drives it (held open beyond what even the
+        # full load share carries: overspeed; held shut: no fuel at all, the PMS load share cannot keep it up)
+        return mode, (30.0 if high else 75.0), [FaultSpec("fuel_rack", "hold", 100.0 if high else 0.0, 12.0)]
     if limit.signal in CONTROLLED and limit.modes == ("gas",) or limit.name in ACTUATOR_FORCING:
         # a reading its own controller holds at a setpoint (boost by the EWG, gas pressure by the GVU): an offset
         # is compensated or declared a sensor failure; the true quantity is driven through the actuator
@@ -85,8 +103,10 @@ def _forcing(limit):
 
 
 @pytest.mark.parametrize("limit", LIMITS, ids=[a.name for a in LIMITS])
-def test_every_alarm_limit_acts_in_the_loop(limit):
+def test_every_alarm_limit_acts_in_the_loop(limit, monkeypatch):
     mode, load, faults = _forcing(limit)
+    if limit.name in GVU_FORCED:
+        _without_valve_fault_trip(monkeypatch)
     res = _run(mode, load, faults)
     raised = [e for e in res.events if e.get("source") == "AMS" and e.get("kind") == "alarm"
               and e.get("name") == limit.name and e.get("state") == "raised"]
@@ -110,12 +130,41 @@ ESS_CASES = {
     "gas_leak": ("gas", 75.0, [FaultSpec("gas_leak", "leak", 0.5, 12.0)], {"gas_leak"}),
     "lambda_low": ("gas", 75.0, [FaultSpec("charge_air_mass_flow", "gain", 0.8, 12.0)], {"lambda_low"}),
     "lambda_high": ("gas", 75.0, [FaultSpec("charge_air_mass_flow", "gain", 1.35, 12.0)], {"lambda_high"}),
+    "gas_valve_fault": ("gas", 75.0, [FaultSpec("gas_admission_valve", "hold", 10.0, 12.0)], {"gas_valve_fault"}),
+    "gas_valve_fault_gvu": ("gas", 90.0, [FaultSpec("gvu_valve", "hold", 30.0, 12.0)], {"gas_valve_fault"}),
 }
 
 
+def test_gas_detection_alarm_acts_before_the_trip_and_is_one_detection():
+    """20 % LEL: AMS alarm and one mechanical_failure detection of the gas piping; 40 % LEL: ESS gas trip."""
+    res = _run("gas", 75.0, [FaultSpec("gas_leak", "leak", 0.02, 12.0)])
+    alarm = [e for e in res.events if e.get("source") == "AMS" and e.get("name") == "gas_detection"
+             and e.get("state") == "raised"]
+    trips = [e for e in res.events if e.get("kind") == "gas_trip"]
+    assert len(alarm) == 1 and trips and 12.0 < alarm[0]["time"] < trips[0]["time"] < 16.0
+    assert trips[0]["condition"] == "gas_leak"
+    dets = res.summary["detections"]
+    assert [(d["signal"], d["classification"]) for d in dets] == [("gas_leak", "mechanical_failure")]
+    assert "downstream of the GVU" in dets[0]["message"]
+    assert res.summary["final_mode"] == "diesel"
+
+
+def test_held_fuel_rack_is_carried_by_the_load_share():
+    """Fuel rack held below what the demanded load needs (diesel): the PMS load share keeps the speed in +-5 %."""
+    res = _run("diesel", 80.0, [FaultSpec("fuel_rack", "hold", 50.0, 12.0)], duration=60.0)
+    n = res.data[:, 1 + res.columns.index("engine_speed")]
+    t = res.data[:, 0]
+    assert res.summary["shutdown_time"] is None
+    assert n[t > 12.0].min() > 0.95 * 514.0 and n[t > 12.0].max() < 1.05 * 514.0
+    assert abs(n[t > 50.0].mean() / 514.0 - 1.0) < 0.01
+    assert any(d["signal"] == "fuel_rack" and d["classification"] == "actuator_fault" for d in res.summary["detections"])
+
+
 @pytest.mark.parametrize("case", list(ESS_CASES))
-def test_every_gas_trip_acts_in_the_loop(case):
+def test_every_gas_trip_acts_in_the_loop(case, monkeypatch):
     mode, load, faults, allowed = ESS_CASES[case]
+    if case in ("gas_pressure_low", "gas_pressure_high"):
+        _without_valve_fault_trip(monkeypatch)  # a held GVU valve: see GVU_FORCED
     res = _run(mode, load, faults)
     trips = [e for e in res.events if e.get("kind") == "gas_trip"]
     assert trips, f"no gas trip for {case}"
