@@ -228,7 +228,9 @@ class UnifiedDigitalSystem:
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
         self.acceptance = LoadAcceptance(prot["load_acceptance"], scenario.load_at(0.0))
-        self.actuator_watch = ActuatorWatch(prot["actuator_watch"], dt)
+        pl = self.twin.plant
+        self.actuator_watch = ActuatorWatch(prot["actuator_watch"], dt, time_constants={
+            "fuel_rack": pl.tau_rack, "waste_gate_valve": pl.tau_ewg, "gvu_valve": pl.tau_gvu})
         self.load_demanded = scenario.load_at(0.0)
         self._fuel_share: FuelFaultLoadShare | None = None
         self.load_limits: list[dict] = []
@@ -555,10 +557,17 @@ class UnifiedDigitalSystem:
                 if self.eds is None or name not in self._actuator_faulty():
                     self._report_fuel_actuator_lag(t, name, r)
                 break
-        for name, err in self.actuator_watch.update(t, pairs):
-            msg = (f"{name.replace('_', ' ')} does not follow its command (error {err:+.1f} % of full scale for "
-                   f"{self.actuator_watch.limits(name)[1]:g} s): actuator fault; no sensor correction while it lasts")
-            self.loop_detections.append({"time": t, "signal": name, "classification": "actuator_fault", "kind": "command",
+        w = self.actuator_watch
+        for name, err in w.update(t, pairs) + w.update_response(t, pairs):
+            if w.how.get(name) == "response":
+                msg = (f"{name.replace('_', ' ')} does not respond to its command as it should (position "
+                       f"{err:+.1f} % of full scale from its expected first-order response for {w.response_confirm:g} s: "
+                       "delayed or sticking): actuator fault; no sensor correction while it lasts")
+            else:
+                msg = (f"{name.replace('_', ' ')} does not follow its command (error {err:+.1f} % of full scale for "
+                       f"{w.limits(name)[1]:g} s): actuator fault; no sensor correction while it lasts")
+            self.loop_detections.append({"time": t, "signal": name, "classification": "actuator_fault",
+                                         "kind": w.how.get(name, "command"),
                                          "source": "ECS", "deviation": err / 100.0, "message": msg})
             self._emit({"time": t, "source": "ECS", "kind": "actuator_fault", "signal": name, "severity": "alarm",
                         "message": msg, "classification": "actuator_fault"})
