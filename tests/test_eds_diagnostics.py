@@ -304,3 +304,83 @@ def test_actuator_error_aborts_the_ewg_test():
     assert eds.corrections == [] and eds.imposed == {}
     assert "abandoned" in kinds(ev, "ewg_released")[0]["message"]
     assert [d["signal"] for d in eds.detections if d["classification"] == "actuator_fault"] == ["waste_gate_valve"]
+
+
+# ------------------------------------------------------------------ a correction factor in force is re-checked
+def _cf_run(eng, eds, t0, t1, extra_of_t):
+    """Run ``eng`` from ``t0`` to ``t1`` with ``eng.extra = extra_of_t(t)`` set every cycle."""
+    ev = []
+    for k in range(int(round((t1 - t0) / 0.1))):
+        t = round(t0 + 0.1 * k, 10)
+        eng.extra = extra_of_t(t)
+        ev += eng.run(eds, t, t + 0.1)
+    return ev
+
+
+@pytest.mark.parametrize("size", [0.04, -0.06])
+def test_intermittent_fault_ending_with_a_step_withdraws_the_cf(size):
+    """A sensor that reads true again (a loose contact) steps its corrected reading by CF - 1: withdrawn, logged."""
+    eng = FakeEngine(mode=1, noise=0.002, seed=5)
+    eds = EngineDiagnostics(FakeModel())
+    eng.run(eds, 0, 10)
+    eng.extra = {"turbine_outlet_temperature": size}
+    eng.run(eds, 10, 30)
+    assert eds.correction_factors["turbine_outlet_temperature"] == pytest.approx(1 / (1 + size), rel=2e-3)
+    eng.extra = {}
+    ev = eng.run(eds, 30, 50)
+    w = kinds(ev, "correction_withdrawn")
+    assert len(w) == 1 and w[0]["signal"] == "turbine_outlet_temperature" and 30.0 <= w[0]["time"] <= 30.5
+    assert eds.correction_factors == {} and [x["signal"] for x in eds.withdrawals] == ["turbine_outlet_temperature"]
+    assert eds.corrections[-1]["withdrawn"] == w[0]["time"]
+    assert len(eds.corrections) == 1  # no new factor chasing the step
+    _check_records(eds)
+
+
+def test_fault_fading_away_withdraws_the_cf_at_steady_state():
+    """No step (the fault fades over 5 s): the hypothesis test finds the corrected reading off by its own factor."""
+    eng = FakeEngine(mode=1, noise=0.002, seed=6)
+    eds = EngineDiagnostics(FakeModel())
+    eng.run(eds, 0, 10)
+    eng.extra = {"turbine_outlet_temperature": 0.05}
+    eng.run(eds, 10, 30)
+    assert "turbine_outlet_temperature" in eds.correction_factors
+    ev = _cf_run(eng, eds, 30, 60, lambda t: {"turbine_outlet_temperature": 0.05 * max(0.0, 1.0 - (t - 30.0) / 5.0)})
+    w = kinds(ev, "correction_withdrawn")
+    assert len(w) == 1 and w[0]["time"] > 35.0
+    assert eds.correction_factors == {} and len(eds.corrections) == 1
+
+
+def test_steps_of_the_engine_do_not_withdraw_a_cf():
+    """A correct CF stays through load changes (every reading ramps; nothing steps by the factor)."""
+    eng = FakeEngine(mode=1, noise=0.002, seed=7)
+    eds = EngineDiagnostics(FakeModel())
+    eng.extra = {"turbine_outlet_temperature": 0.04}
+    eng.run(eds, 0, 30)
+    assert "turbine_outlet_temperature" in eds.correction_factors
+    ev = eng.run(eds, 30, 90, at={40.0: lambda e: setattr(e, "load", 60.0), 60.0: lambda e: setattr(e, "load", 90.0)})
+    assert not kinds(ev, "correction_withdrawn") and "turbine_outlet_temperature" in eds.correction_factors
+
+
+# ------------------------------------------------------------------ drifts
+@pytest.mark.parametrize("rate", [0.001, -0.0015])
+def test_drift_is_classified_once_and_its_cf_updates_are_bounded(rate):
+    """A drifting sensor: one drift detection (recalibrate / replace), at most 1 + drift_max_updates factors,
+    each leaving the reading closer to the truth than the raw one."""
+    eng = FakeEngine(mode=1, noise=0.002, seed=8)
+    eds = EngineDiagnostics(FakeModel())
+    eng.run(eds, 0, 10)
+    err = lambda t: rate * max(0.0, t - 10.0)  # noqa: E731 - relative error of the raw reading
+    ev = _cf_run(eng, eds, 10, 150, lambda t: {"turbine_outlet_temperature": err(t)})
+    cfs = [c for c in eds.corrections if c["signal"] == "turbine_outlet_temperature"]
+    drift = [d for d in eds.detections if d.get("kind") == "drift"]
+    assert len(drift) == 1 and drift[0]["signal"] == "turbine_outlet_temperature"
+    assert drift[0]["drift_rate"] == pytest.approx(rate, rel=0.5)
+    assert 2 <= len(cfs) <= 1 + eds.config.drift_max_updates
+    assert [d["signal"] for d in eds.detections] == ["turbine_outlet_temperature"] * 2  # first detection + drift
+    for c in cfs:  # each factor corrects towards the truth: the raw error at that time, same direction
+        assert (c["total"] - 1.0) * rate < 0.0
+    total = eds.correction_factors["turbine_outlet_temperature"]
+    e_end = err(150.0)
+    assert abs((1 + e_end) * total - 1.0) < abs(e_end)
+    assert kinds(ev, "notice") and not kinds(ev, "correction_withdrawn")
+    _check_records(eds)

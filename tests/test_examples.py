@@ -17,7 +17,8 @@ factor of a signal, relative tolerance in %) and the time of their first
 correction, the signals of ``summary["alarms"]``, the ``from -> to`` of
 ``summary["mode_changes"]`` and ``summary["shutdown_time"]``. Whatever an
 example says, a correction must leave the final corrected reading closer to
-the truth than the raw reading (a wrong correction is worse than none).
+the truth than the raw reading (a wrong correction is worse than none); a
+factor the EDS withdrew (its fault went away) must leave no factor at all.
 """
 
 from __future__ import annotations
@@ -37,12 +38,7 @@ _CORRECTION = re.compile(r"^(\w+) (any|[0-9.]+ \+- [0-9.]+ %)(?: at ([0-9.]+)-([
 
 # Examples whose true outcome is a defect of the code, not what the example should show:
 # {stem: reason}. Kept strict, so that the fix of the defect is noticed.
-KNOWN_DEFECTS: dict[str, str] = {
-    "sensor_offset_boost_gas_intermittent": (
-        "a correction factor outlives its fault: the boost CF 1.114 stays on after the sensor reads true "
-        "again (55 s), the corrected reading ends 0.33 bar above the truth, the EWG controller opens on it "
-        "and the AMS warns on turbine inlet temperature (wrong correction, issue 8 part 1)"),
-}
+KNOWN_DEFECTS: dict[str, str] = {}
 
 
 def _expectations(path: Path) -> dict[str, str]:
@@ -104,7 +100,11 @@ def test_example_outcome_through_the_loop(path, model):
             assert float(t0) <= mine[0]["time"] <= float(t1), (sig, mine[0]["time"], t0, t1)
     for sig in wanted:
         true, raw, corrected = s["final"][sig], s["final_measured"][sig], s["final_corrected"][sig]
-        assert abs(corrected - true) < abs(raw - true), (sig, true, raw, corrected)
+        if sig in s.get("correction_factors", {}):
+            assert abs(corrected - true) < abs(raw - true), (sig, true, raw, corrected)
+        else:  # withdrawn (the fault went away): no factor left moving the reading
+            assert [c for c in corrections if c["signal"] == sig][-1].get("withdrawn") is not None
+            assert corrected == pytest.approx(raw, rel=1e-9), (sig, raw, corrected)
 
     alarms = {a["signal"] for a in s.get("alarms", [])}
     assert alarms == set(_items(exp["alarms"])), s.get("alarms")

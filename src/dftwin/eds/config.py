@@ -103,6 +103,11 @@ class EdsConfig:
     max_deviation: float
     max_actions_per_sensor: int
     act_when_extrapolated: bool
+    withdraw_step_tolerance: float = 0.4
+    withdraw_step_min_z: float = 6.0
+    withdraw_step_quiet: float = 0.25
+    withdraw_fit_tolerance: float = 0.35
+    drift_max_updates: int = 2
 
 
 def _num(d: Mapping, key: str, where: str, lo: float = -math.inf, hi: float = math.inf, *, positive: bool = False) -> float:
@@ -257,6 +262,11 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         max_deviation=_num(co, "max_deviation", cw, positive=True),
         max_actions_per_sensor=int(_num(co, "max_actions_per_sensor", cw, 1)),
         act_when_extrapolated=aew,
+        withdraw_step_tolerance=_num(co, "withdraw_step_tolerance", cw, 0.0, 1.0) if "withdraw_step_tolerance" in co else 0.4,
+        withdraw_step_min_z=_num(co, "withdraw_step_min_z", cw, positive=True) if "withdraw_step_min_z" in co else 6.0,
+        withdraw_step_quiet=_num(co, "withdraw_step_quiet", cw, 0.0, 1.0) if "withdraw_step_quiet" in co else 0.25,
+        withdraw_fit_tolerance=_num(co, "withdraw_fit_tolerance", cw, 0.0, 1.0) if "withdraw_fit_tolerance" in co else 0.35,
+        drift_max_updates=int(_num(co, "drift_max_updates", cw, 0.0)) if "drift_max_updates" in co else 2,
     )
 
 

@@ -146,6 +146,12 @@ class EngineDiagnostics:
         self.detections: list[dict] = []
         self.corrections: list[dict] = []
         self.messages: list[dict] = []
+        #: Correction factors withdrawn (the fault went away): ``dict(time, signal, factor, reason)``.
+        self.withdrawals: list[dict] = []
+        self._cf_info: dict[str, dict] = {}        # sensor -> time the factor in force was set, its records
+        self._cf_hist: dict[str, list[float]] = {}  # sensor -> its last 4 readings (step re-check)
+        self._err_hist: dict[str, list[tuple[float, float]]] = {}  # sensor -> (time, raw reading error) per CF
+        self._drifting: dict[str, dict] = {}       # sensor -> drift classification (one per cause)
 
         # ------------------------------------------------ parameter axis and precomputed arrays
         extra = [n for n in ("engine_speed", *cfg.steady_keys) if n not in MONITORED]
@@ -296,6 +302,7 @@ class EngineDiagnostics:
         if signal in self.correction_factors:
             old = self.correction_factors.pop(signal)
             self._ep.corrected.pop(signal, None)
+            self._forget_cf(signal)
             self.messages.append({"time": t, "severity": "warning",
                                   "text": f"{self._label(signal)}: correction factor {old:.4f} removed ({why})"})
         if self._imposing_sensor == signal and EWG in self.imposed:
@@ -397,6 +404,8 @@ class EngineDiagnostics:
             for i in np.flatnonzero(~fin):
                 code[i] = MISSING if not isinstance(readings, Mapping) or names[i] not in readings else NAN
             v = np.where(fin, v, np.nan)  # inf -> NaN (classified, then ignored)
+        if self.correction_factors:
+            self._step_recheck(t, v, events)
         skip = self._skip_rate or (mode != 0 and self._steady.mode not in (None, mode))  # a mode transfer steps the ECS outputs
         if math.isfinite(load) and not abs(load - self._last_load) <= cfg.load_tolerance:
             if math.isfinite(self._last_load):
@@ -655,15 +664,23 @@ class EngineDiagnostics:
             self._mechanical(t, best, dec, events)
             return
         sensors = [s for s in best.targets]
+        # act on the most upstream sensor of the winning set first (an upstream error moves every
+        # downstream loop: the paper corrects the speed before the boost)
+        pick = sensors.index(self._upstream(best.targets))
+        if sensors[pick] in self.correction_factors and self._recheck_fit(t, sensors[pick], best.theta[pick],
+                                                                          best.sigma[pick], events):
+            return  # the corrected reading is off by its own factor: the fault is gone, the factor withdrawn
         for s, th, sg in zip(best.targets, best.theta, best.sigma):
             if s not in ep.announced_set:
                 ep.announced_set.add(s)
                 ep.announced = s
-                self._announce_h(t, s, th, sg, dec, events)
-        # act on the most upstream sensor of the winning set first (an upstream error moves every
-        # downstream loop: the paper corrects the speed before the boost)
+                if s in self._drifting:
+                    continue  # classified as drifting already: one alarm per cause (ISA-18.2)
+                if self._is_drift(s, th):
+                    self._announce_drift(t, s, th, sg, events)
+                else:
+                    self._announce_h(t, s, th, sg, dec, events)
         effects = {e.sensor: e for e in self.knowledge.for_mode(self._mode or 1)}
-        pick = sensors.index(self._upstream(best.targets))
         self._act_on(t, sensors[pick], best.theta[pick], best.sigma[pick], effects.get(sensors[pick]), events)
 
     def _upstream(self, targets) -> str:
@@ -768,6 +785,18 @@ class EngineDiagnostics:
             return
         if self._blocked(t, sensor, events):
             return
+        drift = self._drifting.get(sensor)
+        if drift is not None and drift["updates"] >= self.config.drift_max_updates:
+            note = f"drift-held:{sensor}"
+            if note not in self._ep.notices and not drift.get("held_told"):
+                drift["held_told"] = True
+                self._ep.notices.add(note)
+                cf = self.correction_factors.get(sensor, 1.0)
+                self._emit(events, t, "UDS", "notice", sensor, "alarm",
+                           f"{self._label(sensor)}: still drifting after {drift['updates']} factor updates: factor held at "
+                           f"{cf:.4f}, no further automatic correction; {self.knowledge.maintenance(sensor)} now",
+                           message=True)
+            return
         if correction == "impose_ewg" and self._mode == 2:
             target = float(self._ref[self.index["waste_gate_opening"]])
             if not math.isfinite(target):
@@ -785,6 +814,100 @@ class EngineDiagnostics:
         if abs(theta) < hc.cf_min_z * sigma or sigma > hc.cf_max_sigma:
             return  # the size is not known well enough for a factor yet
         self._apply(t, sensor, 1.0 / (1.0 + theta), events, sigma=sigma / (1.0 + theta) ** 2)
+
+    # ------------------------------------------------------------------ a factor in force is re-checked
+    def _step_recheck(self, t: float, v: np.ndarray, events) -> None:
+        """Withdraw a correction factor whose sensor's fault ended with a step (an intermittent fault).
+
+        The corrected reading of a sensor whose fault disappears jumps by ``CF - 1`` (relative)
+        from one cycle to the next; a physical change of the engine ramps every reading and never
+        steps one while it is still before and after (eds.toml [correction] withdraw_step_*)."""
+        cfg = self.config
+        for s in list(self.correction_factors):
+            i = self.index.get(s)
+            info = self._cf_info.get(s)
+            if i is None or info is None:
+                continue
+            h = self._cf_hist.setdefault(s, [])
+            h.append(float(v[i]))
+            if len(h) > 4:
+                del h[0]
+            if len(h) < 4 or t - info["time"] < self.action_interval - _EPS:
+                continue  # the factor itself is still being ramped in by the loop
+            x0, x1, x2, x3 = h
+            if not (x0 > 0.0 and x1 > 0.0 and x2 > 0.0 and x3 > 0.0):
+                continue  # (also NaN)
+            e = self.correction_factors[s] - 1.0
+            d = x2 / x1 - 1.0
+            quiet = max(abs(x1 / x0 - 1.0), abs(x3 / x2 - 1.0))
+            floor = max(cfg.withdraw_step_min_z * math.sqrt(2.0) * self._noise_abs[i] / x1, float(self._normal[i]))
+            if (e * d > 0.0 and abs(d - e) <= cfg.withdraw_step_tolerance * abs(e) and abs(d) >= floor
+                    and quiet <= cfg.withdraw_step_quiet * abs(d)):
+                self._withdraw(t, s, f"its corrected reading stepped by {_pct(d)} in one cycle, the size of the factor "
+                                     f"({_pct(e)}): the sensor reads true again", events)
+
+    def _recheck_fit(self, t: float, sensor: str, theta: float, sigma: float, events) -> bool:
+        """At steady state: True (and the factor withdrawn) when the corrected reading is off by its own factor."""
+        e = self.correction_factors[sensor] - 1.0
+        tol = max(self.config.withdraw_fit_tolerance * abs(e), 3.0 * sigma)
+        if theta * e > 0.0 and abs(theta - e) <= tol and abs(e) > 3.0 * sigma:
+            self._withdraw(t, sensor, f"its corrected reading is off by {_pct(theta)} +- {sigma * 100:.2f} % against the "
+                                      f"reference, the size of the factor ({_pct(e)}): the sensor reads true again", events)
+            return True
+        return False
+
+    def _withdraw(self, t: float, sensor: str, why: str, events) -> None:
+        """Remove the factor in force on ``sensor`` (its fault went away) and log it."""
+        old = self.correction_factors.pop(sensor, None)
+        if old is None:
+            return
+        self._ep.corrected.pop(sensor, None)
+        for rec in self._cf_info.get(sensor, {}).get("records", ()):
+            rec.setdefault("withdrawn", t)
+        self._forget_cf(sensor)
+        self._drifting.pop(sensor, None)
+        self.withdrawals.append({"time": t, "signal": sensor, "factor": old, "reason": why})
+        if self._imposing_sensor == sensor and EWG in self.imposed:
+            self._release(t, events, f"{self._label(sensor)}: correction withdrawn: EWG controller re-activated")
+        self._emit(events, t, "UDS", "correction_withdrawn", sensor, "warning",
+                   f"correction factor {old:.4f} of the {self._label(sensor)} withdrawn: {why}; an intermittent fault: "
+                   f"check its wiring and connector; {self.knowledge.maintenance(sensor)}", message=True, factor=old)
+        self._after_action(t)
+
+    def _forget_cf(self, sensor: str) -> None:
+        self._cf_info.pop(sensor, None)
+        self._cf_hist.pop(sensor, None)
+        self._err_hist.pop(sensor, None)
+
+    def _is_drift(self, sensor: str, theta: float) -> bool:
+        """True when ``sensor`` carries a factor and its corrected reading is off again the same way (its error grows)."""
+        hist = self._err_hist.get(sensor)
+        if not hist or sensor not in self.correction_factors:
+            return False
+        return theta * hist[-1][1] > 0.0
+
+    def _announce_drift(self, t: float, sensor: str, theta: float, sigma: float, events) -> None:
+        """One detection of kind ``drift`` for a sensor whose error keeps growing (a sensor that will not hold still)."""
+        hist = self._err_hist[sensor]
+        t0, e0 = hist[0]
+        e_now = (1.0 + theta) / self.correction_factors[sensor] - 1.0  # the raw reading's error now
+        rate = (e_now - e0) / (t - t0) if t > t0 else math.nan
+        self._drifting[sensor] = {"time": t, "rate": rate, "updates": 0}
+        key = sensor
+        eff = next((x for x in self.knowledge.for_mode(self._mode or 1) if x.sensor == sensor), None)
+        if eff is not None and eff.key in self.index:
+            key = eff.key
+        dev = float(self._rd[self.index[key]]) if key in self.index else theta
+        self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "drift",
+                                "deviation": dev if math.isfinite(dev) else theta, "key_parameter": key,
+                                "estimated_error": e_now, "estimated_error_sigma": sigma, "drift_rate": rate})
+        n = self.config.drift_max_updates
+        self._emit(events, t, "EDS", "detection", sensor, "alarm",
+                   f"{self._label(sensor)} drifting: its reading error grew from {_pct(e0)} ({t0:.0f} s) to {_pct(e_now)} "
+                   f"({rate * 6000.0:+.2f} %/min): a sensor fault that will not hold still; the correction factor is "
+                   f"updated at most {n} more time{'s' if n != 1 else ''}; recalibrate or replace: "
+                   f"{self.knowledge.maintenance(sensor)}", message=True, classification="sensor_abnormality",
+                   deviation=dev, failure="drift")
 
     def _imposing_step(self, t: float, events) -> None:
         """Paper U-2 (b)-(c): with the EWG held at its reference the boost reading reveals its error.
@@ -918,7 +1041,18 @@ class EngineDiagnostics:
         self.correction_factors[sensor] = total
         ep.corrected[sensor] = ep.corrected.get(sensor, 1.0) * cf
         ep.actions[sensor] = ep.actions.get(sensor, 0) + 1
-        self.corrections.append({"time": t, "signal": sensor, "factor": cf, "total": total, "factor_sigma": sigma})
+        rec = {"time": t, "signal": sensor, "factor": cf, "total": total, "factor_sigma": sigma}
+        self.corrections.append(rec)
+        info = self._cf_info.setdefault(sensor, {"records": []})
+        info["time"] = t
+        info["records"].append(rec)
+        self._cf_hist[sensor] = []
+        self._err_hist.setdefault(sensor, []).append((t, 1.0 / total - 1.0))
+        drift = self._drifting.get(sensor)
+        if drift is not None:
+            drift["updates"] += 1
+            rec["drift_update"] = drift["updates"]
+            note += f" (drift update {drift['updates']} of at most {self.config.drift_max_updates})"
         unc = f" +- {sigma:.4f}" if math.isfinite(sigma) else ""
         self._emit(events, t, "UDS", "correction", sensor, "info",
                    f"correction applied to the {self._label(sensor)}: CF {cf:.4f}{unc} (total {total:.4f}){note}",
