@@ -176,12 +176,15 @@ class EngineTwin:
             return bool(self.gas_mode[0]), float(self.load[0]), bool(self.fuel_on[0]), float(self.gas_leak[0])
         return self.gas_mode, self.load, self.fuel_on, self.gas_leak
 
-    def _actuation(self, c: EcsCommands) -> Actuation:
-        gas, _, on, leak = self._mode_inputs()
-        return Actuation(
-            rack=c.rack, gas_duration=c.gas_duration, waste_gate=c.waste_gate, gvu_valve=c.gvu_valve,
-            gas_mode=gas, load_torque=self.load_torque(), gas_leak=leak, fuel_on=on,
-        )
+    def _actuation(self, c: EcsCommands, mode_inputs=None) -> Actuation:
+        gas, load, on, leak = self._mode_inputs() if mode_inputs is None else mode_inputs
+        if self.scalar:  # load_torque() on the float already read
+            torque = self.rated_torque * load / 100.0
+            if self.load_model == "propeller":
+                torque = torque * (self._xs[ENGINE_SPEED] / self.plant.rated_speed) ** 2
+        else:
+            torque = self.load_torque()
+        return Actuation(c.rack, c.gas_duration, c.waste_gate, c.gvu_valve, gas, torque, leak, on)
 
     def step(self, readings: Mapping[str, np.ndarray] | None = None, actuator_hook: ActuatorHook | None = None) -> dict[str, np.ndarray]:
         """Advance plant and ECS by one step ``dt``.
@@ -202,7 +205,8 @@ class EngineTwin:
             Plant outputs (true values) at the new time.
         """
         r = self.outputs if readings is None else readings
-        gas, load, _, _ = self._mode_inputs()
+        mode_inputs = self._mode_inputs()
+        gas, load = mode_inputs[0], mode_inputs[1]
         c = self.ecs.update(r, load, gas, self.dt)
         #: What the ECS commanded, before actuator faults and UDS impositions.
         self.ecs_commands = c
@@ -211,10 +215,10 @@ class EngineTwin:
         self.commands = c
         xp, dt = self.xp, self.dt
         if self.scalar:
-            dx, out = self.plant.evaluate(self._xs, self._actuation(c), self._cond_s, xp)
+            dx, out = self.plant.evaluate(self._xs, self._actuation(c, mode_inputs), self._cond_s, xp)
             self._xs = [xi + dt * li * di for xi, li, di in zip(self._xs, self._lag_list, dx)]
         else:
-            dx, out = self.plant.evaluate(self._x, self._actuation(c), self.conditions, xp)
+            dx, out = self.plant.evaluate(self._x, self._actuation(c, mode_inputs), self.conditions, xp)
             dx = np.stack(dx)
             self._x = self._x + dt * self._lag * dx
         self.time += dt

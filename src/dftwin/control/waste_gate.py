@@ -47,7 +47,7 @@ class WasteGateController:
         area = self.pid.update(error, dt)
         out = self.to_opening(area)
         imposed = xp.logical_not(xp.isnan(self.imposed))
-        if np.any(imposed):
+        if (imposed if xp.scalar else imposed.any()):
             # bumpless: the integrator tracks the imposed opening
             self.pid.integral = xp.where(imposed, self.to_area(xp.where(imposed, self.imposed, 0.0)) - self.pid.kp * error,
                                          self.pid.integral)

@@ -16,7 +16,7 @@ compressor comes from this similarity scaling alone.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
 from .xp import NUMPY
 
@@ -31,7 +31,8 @@ class Compressor:
         self.p_ref = spec["ambient"]["pressure"]  # bar
         frac = c["design_rise_fraction"]
         self.rise = (c["design_pressure_ratio"] - 1.0) / frac  # -, zero-flow PR rise at s = 1
-        self.choke = c["design_flow"] / np.sqrt(1.0 - frac)  # kg/s corrected, at s = 1
+        # (math, not numpy: a numpy scalar here would turn every single-engine float into np.float64)
+        self.choke = c["design_flow"] / math.sqrt(1.0 - frac)  # kg/s corrected, at s = 1
         self.design_flow = c["design_flow"]
         self.eta_max = c["peak_efficiency"]
         self.k_flow = c["efficiency_flow_curvature"]

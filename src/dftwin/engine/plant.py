@@ -34,10 +34,14 @@ from importlib import resources
 
 import numpy as np
 
+from .actuators import actuator_rates
+from .charge_air import charge_air_cooler, compressor_pressure_ratio
 from .compressor import Compressor
-from .cylinder import friction_mep, seiliger_cycle
-from .emissions import flame_temperature, thermal_nox
-from .gas import ellipse_flow
+from .cylinder import T_REF, closed_cycle, cylinder_exit_temperature, gas_exchange, shaft_power
+from .emissions import co2_flow, engine_nox
+from .fuel import fuel_admission, heat_release
+from .receivers import exhaust_receiver_inflow, gas_manifold, receiver_rates
+from .shaft import crankshaft_acceleration, turbocharger_acceleration
 from .spec import EngineSpec
 from .turbine import Turbine
 from .xp import NUMPY
@@ -50,9 +54,6 @@ def _thermal() -> dict:
 N_STATES = 10
 (ENGINE_SPEED, TC_SPEED, P_IR, T_IR, P_ER, T_ER, RACK, EWG, GVU, P_GM) = range(N_STATES)
 STATE_NAMES = ("engine_speed", "turbocharger_speed", "p_ir", "t_ir", "p_er", "t_er", "rack", "ewg", "gvu", "p_gm")
-
-#: Reference temperature of the sensible enthalpies, the LHV reference state [K].
-T_REF = 298.15
 
 #: ISO 3046 reference diesel LHV for the diesel-equivalent BSFC in gas mode [MJ/kg].
 REFERENCE_DIESEL_LHV = 42.7
@@ -250,6 +251,20 @@ class Plant:
     def evaluate(self, x, u: Actuation, cond: Conditions, xp=NUMPY):
         """Time derivatives of the state and every plant output at state ``x``.
 
+        The plant is the chain of sub-models below, each one function with its own
+        docstring: :func:`~.charge_air.compressor_pressure_ratio`,
+        :meth:`Compressor.operate <.compressor.Compressor.operate>`,
+        :func:`~.charge_air.charge_air_cooler`, :func:`~.cylinder.gas_exchange`,
+        :func:`~.fuel.fuel_admission`, :func:`~.fuel.heat_release`,
+        :func:`~.cylinder.closed_cycle`, :func:`~.cylinder.shaft_power`,
+        :func:`~.cylinder.cylinder_exit_temperature`,
+        :meth:`Turbine.operate <.turbine.Turbine.operate>` (turbine and waste gate),
+        :func:`~.receivers.exhaust_receiver_inflow`, :func:`~.receivers.gas_manifold`,
+        :func:`~.shaft.crankshaft_acceleration`, :func:`~.shaft.turbocharger_acceleration`,
+        :func:`~.receivers.receiver_rates` (inlet and exhaust receivers),
+        :func:`~.actuators.actuator_rates`, :func:`~.emissions.engine_nox`,
+        :func:`~.emissions.co2_flow`.
+
         Parameters
         ----------
         x : ndarray, shape (N_STATES, batch)
@@ -282,157 +297,86 @@ class Plant:
         gas_on = xp.where(gas, on, False)
         t_amb = cond.ambient_temperature
         hl = self.health
+        cp_a, cp_e, r_a = self.cp_a, self.cp_e, self.r_a
 
-        # Compressor and charge air cooler
-        p_c_in = self.p_amb - self.dp_filter * hl.filter_resistance
-        pr_c = p_ir * (1.0 + self.cac_dp * hl.cooler_pressure_loss) / p_c_in
+        # Air filter, compressor and charge air cooler
+        p_c_in, pr_c = compressor_pressure_ratio(p_ir, self.p_amb, self.dp_filter, hl.filter_resistance, self.cac_dp,
+                                                 hl.cooler_pressure_loss)
         m_c, eta_c, t_c_out, pow_c = self.compressor.operate(
             n_tc, pr_c, t_amb, p_c_in, xp, flow_factor=hl.compressor_flow, efficiency_factor=hl.compressor_efficiency)
-        # LT-water thermostatic valve: coolant flow share opens with the receiver temperature
-        # (charge air temperature control, proportional, by the wax element's band)
-        valve = xp.clip((t_ir - self.cac_t_open) / self.cac_band, self.cac_min_flow, 1.0)
-        ntu = self.ntu_d * hl.cooler_ntu * valve**self.cac_valve_exp * (xp.maximum(m_c, 0.05 * self.cac_flow) / self.cac_flow) ** (-self.ntu_exp)
-        eff_cac = 1.0 - xp.exp(-ntu)
-        t_cac = t_c_out - eff_cac * (t_c_out - cond.air_cooler_coolant_temperature)
-        q_cac = m_c * self.cp_a * (t_c_out - t_cac)  # W
+        t_cac, q_cac = charge_air_cooler(
+            m_c, t_c_out, t_ir, cond.air_cooler_coolant_temperature, hl.cooler_ntu, self.ntu_d, self.ntu_exp,
+            self.cac_flow, self.cac_t_open, self.cac_band, self.cac_min_flow, self.cac_valve_exp, cp_a, xp)
 
         # Gas exchange: trapped air and valve-overlap scavenging
-        cyc_rate = self.cylinders * n_e / 60.0 * self.cycles_per_rev  # cylinder cycles per s
-        m_trap_cyc = self.eta_vol * p_ir * 1e5 * self.v_swept_cyl / (self.r_a * t_ir)  # kg per cylinder cycle
-        m_trap = m_trap_cyc * cyc_rate
-        m_scav = ellipse_flow(self.scavenge_coefficient, p_ir, t_ir, p_er, xp)
+        cyc_rate, m_trap_cyc, m_trap, m_scav = gas_exchange(
+            n_e, p_ir, t_ir, p_er, self.cylinders, self.cycles_per_rev, self.eta_vol, self.v_swept_cyl, r_a,
+            self.scavenge_coefficient, xp)
         m_air = m_trap + m_scav
 
-        # Fuel
+        # Fuel and heat release
         lhv_d, lhv_g = cond.diesel_lhv * 1e6, cond.gas_lhv * 1e6
-        m_d_cyc = xp.where(diesel_on, self.rack_gain * xp.maximum(rack, 0.0), 0.0)
-        m_p_cyc = xp.where(gas_on, self.pilot_per_cycle, 0.0)
-        gav_ms = xp.where(gas_on, xp.clip(u.gas_duration, 0.0, self.gav_max), 0.0)
-        gav_flow = ellipse_flow(self.gav_coefficient, p_gm, self.t_gas, p_ir, xp)  # kg/s while open, per cylinder
-        m_g_cyc = gav_flow * gav_ms * 1e-3
+        m_d_cyc, m_p_cyc, m_g_cyc, gav_ms = fuel_admission(
+            rack, u.gas_duration, p_gm, p_ir, diesel_on, gas_on, self.rack_gain, self.pilot_per_cycle, self.gav_max,
+            self.gav_coefficient, self.t_gas, xp)
         m_dsl = m_d_cyc * cyc_rate
         m_pil = m_p_cyc * cyc_rate
         m_gas = m_g_cyc * cyc_rate
-        m_fuel_cyc = m_d_cyc + m_p_cyc + m_g_cyc
-        q_fuel_cyc = (m_d_cyc + m_p_cyc) * lhv_d + m_g_cyc * lhv_g  # J chemical, per cylinder cycle
-        # part load: relative heat loss and (gas) unburnt fuel grow as the fuel energy per cycle falls
-        load_ratio = xp.maximum(q_fuel_cyc, 0.02 * self.q_ref) / self.q_ref
-        eta_g = 1.0 - xp.minimum((1.0 - self.eta_comb_g) * load_ratio ** (-self.slip_exp), self.max_unburnt)
-        eta_comb = xp.where(gas, (self.eta_comb_d * m_p_cyc * lhv_d + eta_g * m_g_cyc * lhv_g) / xp.maximum(q_fuel_cyc, 1e-9), self.eta_comb_d)
-        q_burn_cyc = eta_comb * q_fuel_cyc * hl.combustion
-        wall = xp.where(gas, self.wall[1], self.wall[0]) * load_ratio ** (-self.wall_exp)
-        q_wall_cyc = wall * q_burn_cyc
-        # premixed (constant-volume) share grows as load falls: longer ignition delay at lower
-        # compression temperature and leaner mixture (Watson, Pilley & Marzouk, SAE 800029)
-        cvf = xp.minimum(xp.where(gas, self.cvf[1], self.cvf[0]) * load_ratio ** (-self.cvf_exp), 0.95)
+        q_fuel_cyc, q_burn_cyc, q_wall_cyc, cvf = heat_release(
+            m_d_cyc, m_p_cyc, m_g_cyc, lhv_d, lhv_g, gas, hl.combustion, self.q_ref, self.eta_comb_d, self.eta_comb_g,
+            self.slip_exp, self.max_unburnt, self.wall[0], self.wall[1], self.wall_exp, self.cvf[0], self.cvf[1],
+            self.cvf_exp, xp)
+        q_net_cyc = q_burn_cyc - q_wall_cyc
 
-        # Closed cycle
+        # Closed cycle, pumping and friction
         t1 = t_ir + self.dt_intake
-        # exhaust valve leakage: part of the charge escapes to the exhaust receiver during
-        # compression and combustion: less charge is compressed (lower peak pressure) and the
-        # escaping share does no work on the piston; it still leaves the cylinder with its
-        # enthalpy (the first law below puts the lost work into the exhaust)
-        w_cyc, p_max_pa, t_max, t2 = seiliger_cycle(
-            p_ir * 1e5 * hl.trapped_charge, t1, m_trap_cyc * hl.trapped_charge + m_fuel_cyc, q_burn_cyc - q_wall_cyc, cvf,
-            r_c=self.r_c, r_e=self.r_exp, n_c=self.n_c, n_e=self.n_e, cv=self.cv_cyl, gas_constant=self.r_a, v_tdc=self.v_tdc, xp=xp,
-        )
-        w_cyc = w_cyc * hl.trapped_charge
-        w_pump_cyc = (p_ir - p_er) * 1e5 * self.v_swept_cyl
-        p_ind = (w_cyc + w_pump_cyc) * cyc_rate  # W
-        p_max = p_max_pa / 1e5
-        piston_speed = 2.0 * self.stroke * n_e / 60.0
-        fmep = friction_mep(p_max, piston_speed, a=self.fmep[0], b=self.fmep[1], c=self.fmep[2])
-        p_fric = fmep * 1e5 * self.v_swept * n_e / 60.0 * self.cycles_per_rev
-        p_brake = xp.where(on, p_ind - p_fric, -p_fric)
+        w_cyc, p_max, t2 = closed_cycle(
+            p_ir, t1, m_trap_cyc, m_d_cyc + m_p_cyc + m_g_cyc, q_net_cyc, cvf, hl.trapped_charge, self.r_c,
+            self.r_exp, self.n_c, self.n_e, self.cv_cyl, r_a, self.v_tdc, xp)
+        p_ind, p_fric, p_brake = shaft_power(
+            w_cyc, p_ir, p_er, p_max, n_e, cyc_rate, on, self.v_swept_cyl, self.v_swept, self.stroke,
+            self.cycles_per_rev, self.fmep[0], self.fmep[1], self.fmep[2], xp)
+        m_cyl_out, t_cyl_out, q_from_walls = cylinder_exit_temperature(
+            m_trap, m_dsl, m_pil, m_gas, t_ir, t1, q_net_cyc * cyc_rate, p_ind, cp_a, cp_e, self.t_wall_warm, xp)
 
-        # Cylinder exit: open-system first law over a cycle. Sensible enthalpies are
-        # referenced to T0 = 298.15 K, the reference state of the fuels' LHV.
-        t0 = T_REF
-        m_cyl_out = m_trap + m_dsl + m_pil + m_gas
-        h_cyl_out = m_trap * self.cp_a * (t_ir - t0) + (q_burn_cyc - q_wall_cyc) * cyc_rate - p_ind
-        # Hot walls. With little or no fuel (a fuel cut, a step to no load, a shutdown) the
-        # cycle above is an expander driven by the boost the turbocharger still delivers
-        # (p_ir > p_er: positive pumping work) and would send the gas out colder than it came
-        # in, below ambient (and the turbine would expand it further). The liner, head and
-        # piston of a warm engine are never colder than the HT jacket water around them and
-        # heat such a charge: the gas leaves the cylinder no colder than the warm walls
-        # (``engine_thermal.toml``) nor than the charge at inlet valve closure (t1). The heat
-        # the walls give back is taken off the wall heat loss. Fired cycles (>= 10 % load)
-        # leave at 500-800 K: the floor never acts there (the DoE outputs are bit-identical).
-        t_floor = xp.maximum(t1, self.t_wall_warm)
-        q_from_walls = xp.maximum(m_cyl_out * self.cp_e * (t_floor - t0) - h_cyl_out, 0.0)
-        h_cyl_out = h_cyl_out + q_from_walls
-        t_cyl_out = t0 + h_cyl_out / (xp.maximum(m_cyl_out, 1e-9) * self.cp_e)
-
-        # Turbine and waste gate
-        p_t_out = self.p_amb + self.dp_back
+        # Turbine and waste gate; what enters the exhaust receiver
         m_t, m_wg, pow_t, eta_t, t_to = self.turbine.operate(
-            n_tc, p_er, t_er, p_t_out, ewg, xp, area_factor=hl.turbine_area, efficiency_factor=hl.turbine_efficiency)
-
-        # Exhaust receiver energy: enthalpy in (cylinder gas + scavenge air), out (turbine + waste gate)
-        h_in = m_cyl_out * self.cp_e * (t_cyl_out - t0) + m_scav * self.cp_a * (t_ir - t0)
-        m_in = m_cyl_out + m_scav
-        t_in_mix = t0 + h_in / (xp.maximum(m_in, 1e-9) * self.cp_e)
-        q_er_loss = self.er_loss * m_in * self.cp_e * (t_in_mix - t_amb)
+            n_tc, p_er, t_er, self.p_amb + self.dp_back, ewg, xp, area_factor=hl.turbine_area,
+            efficiency_factor=hl.turbine_efficiency)
+        h_in, m_in, q_er_loss = exhaust_receiver_inflow(m_cyl_out, t_cyl_out, m_scav, t_ir, t_amb, self.er_loss, cp_a,
+                                                        cp_e, xp)
         m_out = m_t + m_wg
 
-        # Gas manifold (isothermal): GVU in, GAVs and leak out; vented in diesel mode
-        gvu_flow = ellipse_flow(self.gvu_coefficient * xp.clip(gvu, 0.0, 100.0) / 100.0, cond.gvu_gas_pressure, self.t_gas, p_gm, xp)
-        dp_gm_gas = self.r_gas * self.t_gas / (self.v_gm * 1e5) * (gvu_flow - m_gas - u.gas_leak)
-        dp_gm = xp.where(gas, dp_gm_gas, (self.p_vent - p_gm) / self.tau_vent)
+        # Gas manifold: GVU in, GAVs and leak out; vented in diesel mode
+        gvu_flow, d_p_gm = gas_manifold(p_gm, gvu, cond.gvu_gas_pressure, m_gas, u.gas_leak, gas, self.gvu_coefficient,
+                                        self.t_gas, self.r_gas, self.v_gm, self.p_vent, self.tau_vent, xp)
 
         # Derivatives
-        omega_e = n_e * np.pi / 30.0
-        omega_tc = n_tc * np.pi / 30.0
-        d_engine_speed = (p_brake - u.load_torque * omega_e) / (self.inertia * omega_e) * 30.0 / np.pi
-        d_tc_speed = (self.eta_mech_tc * pow_t - pow_c) / (self.j_tc * omega_tc) * 30.0 / np.pi
-        # a stopped shaft stays stopped: friction and the load hold it, they never turn it backwards
-        d_engine_speed = xp.where(x[ENGINE_SPEED] <= 0.0, xp.maximum(d_engine_speed, 0.0), d_engine_speed)
-        d_tc_speed = xp.where(x[TC_SPEED] <= 0.0, xp.maximum(d_tc_speed, 0.0), d_tc_speed)
-        # inlet receiver (air)
-        m_ir = p_ir * 1e5 * self.v_ir / (self.r_a * t_ir)
-        dp_ir_pa = self.r_a / (self.v_ir * self.cv_a) * (m_c * self.cp_a * t_cac - m_air * self.cp_a * t_ir)
-        dm_ir = m_c - m_air
-        d_p_ir = dp_ir_pa / 1e5
-        d_t_ir = t_ir * (dp_ir_pa / (p_ir * 1e5) - dm_ir / m_ir)
-        # exhaust receiver
-        m_er = p_er * 1e5 * self.v_er / (self.r_e * t_er)
-        # U = m cv T = m (h - R T); with h referenced to T0 the receiver balance reads
+        d_engine_speed = crankshaft_acceleration(x[ENGINE_SPEED], n_e, p_brake, u.load_torque, self.inertia, xp)
+        d_tc_speed = turbocharger_acceleration(x[TC_SPEED], n_tc, pow_t, pow_c, self.eta_mech_tc, self.j_tc, xp)
+        # inlet receiver (air): cooled compressor air in, cylinder air out
+        d_p_ir, d_t_ir = receiver_rates(p_ir, t_ir, self.v_ir, r_a, self.cv_a,
+                                        m_c * cp_a * t_cac - m_air * cp_a * t_ir, m_c, m_air)
+        # exhaust receiver: U = m cv T = m (h - R T); with h referenced to T_REF the balance reads
         # d(p V / (gamma - 1))/dt = sum m_in h_in - sum m_out h_out (h = cp T on its own scale)
-        dp_er_pa = self.r_e / (self.v_er * self.cv_e) * (h_in + m_in * self.cp_e * t0 - q_er_loss - m_out * self.cp_e * t_er)
-        dm_er = m_in - m_out
-        d_p_er = dp_er_pa / 1e5
-        d_t_er = t_er * (dp_er_pa / (p_er * 1e5) - dm_er / m_er)
-        # actuators (first-order lags); rack forced to 0 in gas mode (pilot by common rail)
-        rack_cmd = xp.where(gas, 0.0, u.rack)
-        d_rack = (xp.clip(rack_cmd, 0.0, 100.0) - rack) / self.tau_rack
-        d_ewg = (xp.clip(u.waste_gate, 0.0, 100.0) - ewg) / self.tau_ewg
-        d_gvu = (xp.clip(xp.where(gas, u.gvu_valve, 0.0), 0.0, 100.0) - gvu) / self.tau_gvu
-        d_p_gm = dp_gm
+        d_p_er, d_t_er = receiver_rates(p_er, t_er, self.v_er, self.r_e, self.cv_e,
+                                        h_in + m_in * cp_e * T_REF - q_er_loss - m_out * cp_e * t_er, m_in, m_out)
+        d_rack, d_ewg, d_gvu = actuator_rates(rack, ewg, gvu, u.rack, u.waste_gate, u.gvu_valve, gas, self.tau_rack,
+                                              self.tau_ewg, self.tau_gvu, xp)
 
         dx = (d_engine_speed, d_tc_speed, d_p_ir, d_t_ir, d_p_er, d_t_er, d_rack, d_ewg, d_gvu, d_p_gm)
 
         # Outputs (SIGNALS.md names and units)
         p_b_kw = p_brake / 1e3
         p_safe = xp.maximum(p_b_kw, 1e-3)
-        fuel_kw = ((m_dsl + m_pil) * lhv_d + m_gas * lhv_g) / 1e3
+        m_diesel_all = m_dsl + m_pil
+        fuel_kw = (m_diesel_all * lhv_d + m_gas * lhv_g) / 1e3
         bsec = fuel_kw * 3600.0 / p_safe
-        afr_mix = self.afr_d * (m_dsl + m_pil) + self.afr_g * m_gas
-        lam = m_air / xp.maximum(afr_mix, 1e-9)
-        lam_trap = m_trap / xp.maximum(afr_mix, 1e-9)
-        # NOx: flame temperature at the local (diesel) or overall trapped (gas) mixture
-        afr_flame = xp.where(gas, self.afr_g * lam_trap, self.afr_d)
-        lhv_flame = xp.where(gas, lhv_g, lhv_d)
-        cp_flame = xp.where(gas, self.nox_cp[1], self.nox_cp[0])
-        t_flame = flame_temperature(t2, lhv_flame, afr_flame, cp_flame)
-        nox_main = thermal_nox(xp.where(gas, self.nox_coef[1], self.nox_coef[0]), t_flame, self.nox_ta, xp)
-        # gas mode: the pilot diesel burns as a near-stoichiometric diffusion flame and adds its own
-        # thermal NO in proportion to its energy share (dominant at low load, where the share is high)
-        t_pilot = flame_temperature(t2, lhv_d, self.afr_d, self.nox_cp[0])
-        pilot_share = m_pil * lhv_d / xp.maximum(fuel_kw * 1e3, 1e-6)
-        nox_pilot = pilot_share * thermal_nox(self.nox_coef[0], t_pilot, self.nox_ta, xp)
-        nox = (nox_main + xp.where(gas, nox_pilot, 0.0)) * xp.minimum(bsec / 7300.0, 5.0)
-        co2_kg_s = self.co2_d * (m_dsl + m_pil) + self.co2_g50 * cond.gas_lhv / 50.0 * m_gas
+        afr_mix = xp.maximum(self.afr_d * m_diesel_all + self.afr_g * m_gas, 1e-9)
+        lam_trap = m_trap / afr_mix
+        nox = engine_nox(t2, lam_trap, m_pil, fuel_kw, bsec, gas, lhv_d, lhv_g, self.afr_d, self.afr_g,
+                         self.nox_coef[0], self.nox_coef[1], self.nox_cp[0], self.nox_cp[1], self.nox_ta, xp)
+        co2_kg_s = co2_flow(m_diesel_all, m_gas, cond.gas_lhv, self.co2_d, self.co2_g50)
         out = {
             "engine_speed": n_e,
             "turbocharger_speed": n_tc,
@@ -447,7 +391,7 @@ class Plant:
             "waste_gate_opening": ewg,
             "gas_injection_duration": gav_ms,
             "gas_manifold_pressure": p_gm,
-            "lambda": lam,
+            "lambda": m_air / afr_mix,
             "nox": nox,
             "co2": co2_kg_s * 3.6e6 / p_safe,
             "brake_efficiency": 100.0 * p_b_kw / xp.maximum(fuel_kw, 1e-6),
@@ -475,8 +419,8 @@ class Plant:
             "q_charge_air_cooler": q_cac / 1e3,
             "q_exhaust_receiver": q_er_loss / 1e3,
             "tc_mechanical_loss": (1.0 - self.eta_mech_tc) * pow_t / 1e3,
-            "exhaust_enthalpy": (m_t + m_wg) * self.cp_e * (t_to - t0) / 1e3,
-            "air_enthalpy_in": m_c * self.cp_a * (t_amb - t0) / 1e3,
+            "exhaust_enthalpy": m_out * cp_e * (t_to - T_REF) / 1e3,
+            "air_enthalpy_in": m_c * cp_a * (t_amb - T_REF) / 1e3,
             "compressor_power": pow_c / 1e3,
             "turbine_power": pow_t / 1e3,
         }
