@@ -12,6 +12,7 @@ interactive use; they add no model of their own::
     df = res.to_pandas()                                # df.attrs["units"]["engine_speed"] == "rpm"
     res.events                                          # DataFrame of every event
     res.plot()                                          # the case figure (matplotlib Figure)
+    dftwin.steady("gas", 100, engine="6L50DF")          # any engine: a shipped name or a data set folder
 
 Every input goes through the same checks as the files: a :class:`Scenario`
 built in Python is re-validated through :func:`dftwin.scenario.scenario_from_dict`,
@@ -130,7 +131,7 @@ def _points(mode_or_points, load, conditions: Mapping[str, float]) -> list[Opera
 
 
 def steady(mode_or_points: str | OperatingPoint | Sequence[OperatingPoint], load: float | Sequence[float] | None = None,
-           *, tolerance: float = 2e-6, **conditions: float):
+           *, tolerance: float = 2e-6, engine=None, load_model: str | None = None, **conditions: float):
     """Settled twin at one or more operating points, as a DataFrame with units.
 
     The values the transient model reaches (:func:`dftwin.twin.steady_state`),
@@ -145,6 +146,12 @@ def steady(mode_or_points: str | OperatingPoint | Sequence[OperatingPoint], load
     tolerance : float
         Relative change of every monitored output over 2 s below which a
         point counts as settled [-] (the twin's own settle criterion).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`): a shipped name (``"9L50DF"``, the default, or
+        ``"6L50DF"``, case-insensitive) or a data set folder; None: the engine in force
+        (``$DFTWIN_ENGINE`` or 9L50DF).
+    load_model : str, optional
+        ``"constant_torque"`` or ``"propeller"``; None: the engine data set's.
     **conditions : float
         The other Table 2 conditions (``ambient_temperature`` [K],
         ``air_cooler_coolant_temperature`` [K], ``gvu_gas_pressure`` [bar],
@@ -169,10 +176,13 @@ def steady(mode_or_points: str | OperatingPoint | Sequence[OperatingPoint], load
     from .twin import EngineTwin
     from .uds.warm_start import warm_start
 
+    from .engines import using
+
     points = _points(mode_or_points, load, conditions)
-    twin = EngineTwin(points)
-    warm_start(twin)
-    twin.settle(tolerance=tolerance)
+    with using(engine) as eng:
+        twin = EngineTwin(points, load_model=load_model or eng.load_model)
+        warm_start(twin)
+        twin.settle(tolerance=tolerance)
     keys = [*MONITORED, "engine_speed"]
 
     def now() -> np.ndarray:
@@ -306,10 +316,19 @@ def _deep_copy(m: Mapping[str, Any]) -> dict[str, Any]:
 # --------------------------------------------------------------------------- runs
 
 
-def load_model(directory: str | os.PathLike | None = None):
-    """The DD model of the healthy engine: ``directory``, ``$DFTWIN_MODEL`` or the shipped one.
+def load_model(directory: str | os.PathLike | None = None, *, engine=None):
+    """The DD model of the healthy engine: ``directory``, ``$DFTWIN_MODEL`` or the engine's shipped one.
 
     See :func:`dftwin.ddmodel.default.load_default_model`.
+
+    Parameters
+    ----------
+    directory : str or path, optional
+        A model folder (``dftwin train --out``).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`): a shipped name (``"9L50DF"``, the default, or
+        ``"6L50DF"``, case-insensitive) or a data set folder; None: the engine in force
+        (``$DFTWIN_ENGINE`` or 9L50DF).
 
     Raises
     ------
@@ -317,8 +336,10 @@ def load_model(directory: str | os.PathLike | None = None):
         ``directory`` holds no model, a corrupt one or one of an unknown version.
     """
     from .ddmodel.default import load_default_model
+    from .engines import using
 
-    return load_default_model(directory)
+    with using(engine):
+        return load_default_model(directory)
 
 
 @dataclasses.dataclass
@@ -422,10 +443,10 @@ class Result:
                 f"{self.scenario.operating_point.mode} mode, {len(self.run.events)} events, {n_cf} corrections")
 
 
-def _model(model):
-    """The DD model to use: loaded from a directory, the default one, or checked to predict."""
+def _model(model, engine=None):
+    """The DD model to use: loaded from a directory, the engine's default one, or checked to predict."""
     if model is None or isinstance(model, (str, os.PathLike)):
-        return load_model(model)
+        return load_model(model, engine=engine)
     if not callable(getattr(model, "predict_one", None)):
         raise DftwinInputError(f"model: a {type(model).__name__} is not a DD model; allowed: a DDModel (or an object "
                                "with predict_one(conditions) -> (mean, std)), a model directory, or None for the default")
@@ -448,7 +469,7 @@ def _eds_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
 
 def run(source: Scenario | Mapping[str, Any] | str | os.PathLike, out: str | os.PathLike | None = None, *,
         model=None, force: bool = False, progress: bool | None = None, eds_options: Mapping[str, Any] | None = None,
-        **changes: Any) -> Result:
+        engine=None, **changes: Any) -> Result:
     """Run a scenario through the UDS loop (twin + FOS + AMS + ESS + EDS).
 
     Parameters
@@ -468,6 +489,10 @@ def run(source: Scenario | Mapping[str, Any] | str | os.PathLike, out: str | os.
         terminal, so not in a notebook or a test.
     eds_options : mapping, optional
         Keyword arguments of :class:`dftwin.eds.EngineDiagnostics`.
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`): a shipped name (``"9L50DF"``, the default, or
+        ``"6L50DF"``, case-insensitive) or a data set folder; None: the engine in force
+        (``$DFTWIN_ENGINE`` or 9L50DF).
     **changes
         Keywords of :func:`make_scenario` applied on top of ``source``
         (``duration``, ``faults``, ``uds`` ...).
@@ -483,17 +508,19 @@ def run(source: Scenario | Mapping[str, Any] | str | os.PathLike, out: str | os.
     dftwin.errors.ModelFileError
         ``model`` names a directory without a valid model.
     """
+    from .engines import resolve
     from .uds.simulation import run_scenario
 
+    eng = resolve(engine)
     sc = make_scenario(source, **changes)
     opts = _eds_options(eds_options)
-    model = _model(model) if sc.uds_enabled else None
-    res = run_scenario(sc, out, force=force, model=model, eds_options=opts, show_progress=progress)
+    model = _model(model, eng) if sc.uds_enabled else None
+    res = run_scenario(sc, out, force=force, model=model, eds_options=opts, show_progress=progress, engine=eng)
     return Result(scenario=sc, run=res)
 
 
 def run_case(name: str, out: str | os.PathLike | None = None, *, model=None, force: bool = False,
-             progress: bool | None = None) -> Result:
+             progress: bool | None = None, engine=None) -> Result:
     """Run the paper's case ``"U-1"`` or ``"U-2"`` and compare with the paper.
 
     Parameters
@@ -509,6 +536,10 @@ def run_case(name: str, out: str | os.PathLike | None = None, *, model=None, for
         Overwrite a non-empty ``out``.
     progress : bool or None
         Show a progress bar (None: only on a terminal).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`): a shipped name (``"9L50DF"``, the default, or
+        ``"6L50DF"``, case-insensitive) or a data set folder; None: the engine in force
+        (``$DFTWIN_ENGINE`` or 9L50DF).
 
     Returns
     -------
@@ -519,13 +550,16 @@ def run_case(name: str, out: str | os.PathLike | None = None, *, model=None, for
     from .cases import case_scenario, paper_comparison
     from .cases import run_case as _run_case
 
-    sc = case_scenario(name)
-    model = _model(model)
-    if out is not None:
-        res = _run_case(name, out, force=force, model=model, show_progress=progress)
-    else:
-        from .uds.simulation import run_scenario
+    from .engines import using
 
-        res = run_scenario(sc, None, model=model, show_progress=progress)
-        res.summary["paper_comparison"] = paper_comparison(name, res)
+    sc = case_scenario(name)
+    with using(engine) as eng:
+        model = _model(model, eng)
+        if out is not None:
+            res = _run_case(name, out, force=force, model=model, show_progress=progress)
+        else:
+            from .uds.simulation import run_scenario
+
+            res = run_scenario(sc, None, model=model, show_progress=progress, engine=eng)
+            res.summary["paper_comparison"] = paper_comparison(name, res)
     return Result(scenario=sc, run=res)

@@ -41,8 +41,9 @@ EXAMPLE_SCENARIO = "examples/sensor_gain_speed_diesel.toml"
 ZERO_POWER_FRACTION = 1e-3
 
 DESCRIPTION = """\
-dftwin: a Wärtsilä 9L50DF dual-fuel engine digital twin with sensor diagnostics (the Unified \
-Digital System of Stoumpos & Theotokatos).
+dftwin: a dual-fuel engine digital twin with sensor diagnostics (the Unified Digital System of \
+Stoumpos & Theotokatos), for the Wärtsilä 9L50DF of the paper (the default) or any engine given \
+as a data set (--engine NAME|DIR on every command; shipped: 9L50DF, 6L50DF).
 
 Signals use one vocabulary (SIGNALS.md): pressures absolute in bar, temperatures in K, speeds in \
 rpm. Run `dftwin COMMAND --help` for each command, with examples.
@@ -53,6 +54,7 @@ typical use:
   dftwin case U-2 --out runs/U-2         the paper's gas-mode case study with the UDS
   dftwin steady --mode gas --load 75     the settled twin at one operating point
   dftwin validate                        twin against the reference data, per mode and load
+  dftwin case U-1 --engine 6L50DF --out runs/6l   the same case on another engine (a data set)
   dftwin simulate {EXAMPLE_SCENARIO} --out runs/speed
                                          your own scenario (examples/ has one per fault kind)
   dftwin doe --out doe.parquet           the paper's Table 2 design of experiments
@@ -149,6 +151,33 @@ def _path_arg(text: str) -> str:
 
 
 _path_arg.__name__ = "path"
+
+
+def _engine_arg(text: str):
+    """``--engine``: a shipped engine name (case-insensitive) or a data set folder (dftwin.engines)."""
+    from .engines import resolve
+
+    try:
+        return resolve(text)
+    except DftwinInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("engine: ")) from None
+
+
+_engine_arg.__name__ = "engine"
+
+
+def _add_engine_option(parser: argparse.ArgumentParser) -> None:
+    """``--engine`` on every command (every parser that runs something), one help text."""
+    from .engines import DEFAULT
+
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):
+            _add_engine_option(child)
+    if parser.get_default("func") is not None and "--engine" not in parser._option_string_actions:
+        parser.add_argument("--engine", type=_engine_arg, default=None, metavar="NAME|DIR",
+                            help=f"engine data set: a shipped engine (9L50DF, 6L50DF; default {DEFAULT}, or "
+                                 "$DFTWIN_ENGINE) or a folder holding dataset.toml")
 
 _SEED = _int_range(0, 2**32 - 1, "a seed")
 
@@ -304,10 +333,11 @@ def _operating_point(args):
 
 # ---------------------------------------------------------------- steady
 def cmd_steady(args) -> int:
+    from .engines import active
     from .twin import steady_state
 
     op = _operating_point(args)
-    out = steady_state([op], load_model=args.load_model)
+    out = steady_state([op], load_model=args.load_model or active().load_model)
     names = (*MONITORED, "engine_speed")
     values = {k: _json_number(out[k][0]) for k in names}
     notes = []
@@ -382,8 +412,11 @@ def cmd_validate(args) -> int:
 
     if args.csv:
         check_out_file(args.csv, force=args.force, flag="--csv", suffixes=(".csv",))
-    df = validation_table()
-    print("dftwin twin against reference_9l50df.toml (bands are estimates; values from paper Table 1)")
+    from .engines import active
+
+    eng = active()
+    df = validation_table(eng)
+    print(f"dftwin {eng.label} twin against {eng.reference.name} (bands are estimates, values as sourced in that file)")
     print(format_validation(df))
     if args.csv:
         atomic_write(args.csv, lambda t: df.to_csv(t, index=False))
@@ -705,8 +738,10 @@ def _register_dd(sub) -> None:
     p.add_argument("--out", required=True, type=_path_arg,
                    help="model folder (new or empty; an earlier model's folder with --force)")
     p.add_argument("--force", action="store_true", help="replace the model files in --out (other files are kept)")
-    p.add_argument("--restarts", type=_int_range(1, 1000, "restarts"), default=8,
-                   help="random restarts per network, 1 to 1000, the best on validation kept (default 8)")
+    from .defaults import DEFAULT_RESTARTS
+
+    p.add_argument("--restarts", type=_int_range(1, 1000, "restarts"), default=DEFAULT_RESTARTS,
+                   help=f"random restarts per network, 1 to 1000, the best on validation kept (default {DEFAULT_RESTARTS})")
     p.add_argument("--seed", type=_SEED, default=0, help="seed of split and initial weights, 0 to 2**32-1 (default 0)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (mlp)")
     p.add_argument("--regressor", choices=("slice", "mlp"), default="slice",
@@ -863,22 +898,25 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  dftwin steady --mode gas --load 75\n"
                               "  dftwin steady --mode diesel --load 50 --load-model propeller --json")
     _add_conditions(p)
-    p.add_argument("--load-model", choices=["constant_torque", "propeller"], default="constant_torque",
-                   help="shaft load: generator at constant torque (default) or propeller law")
+    p.add_argument("--load-model", choices=["constant_torque", "propeller"], default=None,
+                   help="shaft load: generator at constant torque or propeller law (default: the engine data set's, "
+                        "constant_torque for the shipped engines)")
     p.add_argument("--json", action="store_true", help='print one JSON object {"operating_point": {...}, "values": {...}}')
     p.set_defaults(func=cmd_steady)
 
     p = sub.add_parser("validate", help="twin against the reference data, side by side",
                        description="Settle the twin at 100, 85, 75, 50 and 25 % load in both modes and print each "
-                                   "figure against its reference value or band (data/reference_9l50df.toml). "
-                                   "Exit status 1 if any figure is outside.",
-                       epilog="examples:\n  dftwin validate\n  dftwin validate --csv validation.csv --force")
+                                   "figure against its reference value or band (the engine data set's reference file; "
+                                   "9L50DF: data/reference_9l50df.toml). Exit status 1 if any figure is outside.",
+                       epilog="examples:\n  dftwin validate\n  dftwin validate --engine 6L50DF\n"
+                              "  dftwin validate --csv validation.csv --force")
     p.add_argument("--csv", type=_path_arg, help="also write the table to this CSV file (refused if it exists, unless --force)")
     p.add_argument("--force", action="store_true", help="replace an existing --csv file")
     p.set_defaults(func=cmd_validate)
 
     for register in COMMANDS.values():
         register(sub)
+    _add_engine_option(parser)
     return parser
 
 
@@ -919,7 +957,10 @@ def _main(argv: Sequence[str] | None) -> int:
     cmd = args.command
     _RUN.clear()
     try:
-        return int(args.func(args) or 0)
+        from .engines import using
+
+        with using(getattr(args, "engine", None)):  # every data file of the run from this engine
+            return int(args.func(args) or 0)
     except DftwinInputError as exc:
         print(f"dftwin {cmd}: error: {_one_line(exc)}", file=sys.stderr)
         return 2

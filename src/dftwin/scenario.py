@@ -90,8 +90,10 @@ FAULT_TARGETS: tuple[str, ...] = (*SENSORS, *ACTUATORS, GAS_LEAK)
 _VALUE_REQUIRED = {"gain", "offset", "drift", "delay", "noise", "leak"}
 _VALUE_FORBIDDEN = {"stuck", "out_of_range"}
 
-_TOP_KEYS = ("name", "description", "duration", "seed", "operating_point", "uds", "faults", "load_steps", "degradations",
-             "source")
+_TOP_KEYS = ("name", "description", "duration", "seed", "load_model", "operating_point", "uds", "faults", "load_steps",
+             "degradations", "source")
+#: Shaft load models (:class:`dftwin.twin.EngineTwin`): generator set at constant torque, propeller law.
+LOAD_MODELS = ("constant_torque", "propeller")
 _OP_KEYS = (
     "mode",
     "load",
@@ -168,6 +170,10 @@ class Scenario:
         The file the scenario was read from, None when built from a mapping.
     description : str
         Free text (optional ``description`` key), empty by default.
+    load_model : str or None
+        Shaft load (``load_model`` key): ``"constant_torque"`` (generator set: the torque holds
+        when the speed moves) or ``"propeller"`` (torque ~ speed^2); None: the engine data set's
+        (``[dataset] load_model``, constant_torque for the shipped engines).
     """
 
     name: str
@@ -181,6 +187,7 @@ class Scenario:
     degradations: tuple[DegradationSpec, ...] = ()
     source: str | None = None
     description: str = ""
+    load_model: str | None = None
 
     def load_at(self, t: float) -> float:
         """Demanded load at engine time ``t`` [s], in % of MCR (steps act at their time)."""
@@ -218,6 +225,8 @@ class Scenario:
             d["description"] = self.description
         if self.degradations:
             d["degradations"] = [g.to_dict() for g in self.degradations]
+        if self.load_model is not None:
+            d["load_model"] = self.load_model
         return d
 
 
@@ -384,6 +393,14 @@ def scenario_from_dict(d: Mapping[str, Any], where: str = "<scenario>", *, sourc
             raise c.fail("seed", f"{s} is out of range; allowed: an integer >= 0 and < 2**63")
         seed = int(s)
 
+    load_model = None
+    if top.get("load_model") is not None:
+        lm = c.text(top["load_model"], "load_model", " or ".join(f'"{m}"' for m in LOAD_MODELS))
+        if lm not in LOAD_MODELS:
+            raise c.fail("load_model", f"{_show(lm)} is not a load model; {_did_you_mean(lm, LOAD_MODELS)}allowed: "
+                                       + " or ".join(f'"{m}"' for m in LOAD_MODELS))
+        load_model = lm
+
     op = _operating_point(c, top)
     uds_enabled, action_interval = _uds(c, top)
     faults = _faults(c, top, duration)
@@ -402,6 +419,7 @@ def scenario_from_dict(d: Mapping[str, Any], where: str = "<scenario>", *, sourc
         source=source,
         description=description,
         degradations=degradations,
+        load_model=load_model,
     )
 
 

@@ -1,13 +1,18 @@
-"""Twin against the reference data (``data/reference_9l50df.toml``), per mode and load."""
+"""Twin against the reference data of an engine data set, per mode and load.
+
+The reference file is the data set's ``reference`` (:mod:`dftwin.engines`; for the default
+9L50DF ``data/reference_9l50df.toml``, for the 6L50DF ``data/engines/6L50DF/reference.toml``).
+"""
 
 from __future__ import annotations
 
+import os
 import tomllib
-from importlib import resources
 
 import numpy as np
 import pandas as pd
 
+from .engines import EngineDataSet, resolve, using
 from .operating_point import OperatingPoint
 from .signals import unit
 from .twin import steady_state
@@ -18,19 +23,33 @@ BRAKE_POWER_TOLERANCE = 0.005
 SPECIFIC_CONSUMPTION_TOLERANCE = 0.015
 
 
-def load_reference() -> dict:
-    """The reference data file (a copy of shared/reference/9l50df.toml)."""
-    return tomllib.loads(resources.files("dftwin.data").joinpath("reference_9l50df.toml").read_text())
+def load_reference(engine: str | os.PathLike | EngineDataSet | None = None) -> dict:
+    """The reference data file of ``engine`` (default: the engine in force, :func:`dftwin.engines.active`)."""
+    return tomllib.loads(resolve(engine).reference.read_text(encoding="utf-8"))
 
 
-def validation_table(**twin_kwargs) -> pd.DataFrame:
+def validation_table(engine: str | os.PathLike | EngineDataSet | None = None, **twin_kwargs) -> pd.DataFrame:
     """One row per (mode, load, quantity): twin value, reference value or band, pass flag.
 
-    Columns: ``mode``, ``load`` [%], ``quantity``, ``unit``, ``twin``,
-    ``reference`` (a value, or NaN), ``low``, ``high`` (band, or the
-    tolerance interval around a value), ``ok`` (bool), ``source``.
+    Parameters
+    ----------
+    engine : str, path or EngineDataSet, optional
+        The engine (shipped name or data set folder; default: the engine in force).
+    **twin_kwargs
+        Passed to :func:`dftwin.twin.steady_state` (``load_model`` ...).
+
+    Returns
+    -------
+    DataFrame
+        Columns ``mode``, ``load`` [%], ``quantity``, ``unit``, ``twin``, ``reference`` (a value,
+        or NaN), ``low``, ``high`` (band, or the tolerance interval around a value), ``ok``
+        (bool), ``source``.
     """
-    ref = load_reference()
+    with using(engine):
+        return _validation_table(load_reference(engine), **twin_kwargs)
+
+
+def _validation_table(ref: dict, **twin_kwargs) -> pd.DataFrame:
     rows = []
     for mode in ("diesel", "gas"):
         table = ref[mode]

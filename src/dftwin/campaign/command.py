@@ -142,6 +142,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     """Run ``dftwin campaign``; returns the exit status."""
     from .. import campaign as pkg
     from ..ddmodel.default import load_default_model
+    from ..engines import active
 
     out, resume = _out_dir(args)  # checked before any work
     cases = pkg.draw_cases(args.runs, seed=args.seed, families=args.families, duration_scale=args.duration_scale,
@@ -154,7 +155,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     rows = pkg.run_campaign(cases, workers=args.workers, scheduler=args.scheduler,
                             results_path=(out / RESULTS_FILE) if out else None, resume=resume,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, engine=active())
     wall = time.perf_counter() - t0
     sc = pkg.score(rows)
     print(pkg.format_score(sc))
@@ -163,7 +164,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if out is not None:
         meta = {"runs": args.runs, "seed": args.seed, "families": args.families, "duration_scale": args.duration_scale,
                 "healthy_fraction": args.healthy_fraction, "workers": args.workers, "scheduler": args.scheduler,
-                "wall_time_s": round(wall, 1), "resumed": resume}
+                "wall_time_s": round(wall, 1), "resumed": resume, "engine": active().name}
         write_campaign_json(out / CAMPAIGN_FILE, sc, rows, meta)
         print(f"wrote {out / CAMPAIGN_FILE} and {out / RESULTS_FILE}")
     return 0

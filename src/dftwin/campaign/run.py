@@ -36,26 +36,44 @@ POOL_RESTARTS = 2
 __all__ = ["run_case", "campaign_executor", "run_campaign", "read_results", "case_key"]
 
 
-def case_key(case: CampaignCase) -> str:
-    """Hash of a case's content (resuming reruns a case whose content changed)."""
-    blob = json.dumps(case.to_dict(), sort_keys=True, default=str)
+def _engine_ref(engine=None) -> str:
+    """How a worker names the engine: a shipped name, or the data set folder (:mod:`dftwin.engines`)."""
+    from ..engines import resolve
+
+    ds = resolve(engine)
+    return ds.name if ds.shipped else str(ds.directory)
+
+
+def case_key(case: CampaignCase, engine=None) -> str:
+    """Hash of a case's content and, for an engine other than the default, the engine (resuming
+    reruns a case whose content or engine changed)."""
+    from ..engines import is_default, resolve
+
+    content = case.to_dict()
+    if not is_default(resolve(engine)):
+        content = {"case": content, "engine": _engine_ref(engine)}
+    blob = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-@functools.lru_cache(maxsize=1)
-def _model():
+@functools.lru_cache(maxsize=4)
+def _model(engine: str):
     from ..ddmodel.default import load_default_model
+    from ..engines import using
 
-    return load_default_model()
+    with using(engine):
+        return load_default_model()
 
 
 @functools.lru_cache(maxsize=256)
-def _nominal(mode: str, load: float, cond: tuple) -> dict[str, float]:
-    """Settled healthy readings at an operating point [signal units] (relative fault values)."""
+def _nominal(engine: str, mode: str, load: float, cond: tuple) -> dict[str, float]:
+    """Settled healthy readings of ``engine`` at an operating point [signal units] (relative fault values)."""
+    from ..engines import using
     from ..operating_point import OperatingPoint
     from ..uds.warm_start import settled_twin
 
-    tw = settled_twin(OperatingPoint(mode, load, **dict(cond)))
+    with using(engine):
+        tw = settled_twin(OperatingPoint(mode, load, **dict(cond)))
     out = {}
     for k, v in tw.outputs.items():
         try:
@@ -65,8 +83,8 @@ def _nominal(mode: str, load: float, cond: tuple) -> dict[str, float]:
     return out
 
 
-def run_case(case: CampaignCase | dict, dt: float | None = None) -> dict[str, Any]:
-    """Run one case through the UDS (in memory) and score it.
+def run_case(case: CampaignCase | dict, dt: float | None = None, engine: str | None = None) -> dict[str, Any]:
+    """Run one case through the UDS (in memory) on ``engine`` and score it.
 
     Parameters
     ----------
@@ -74,6 +92,8 @@ def run_case(case: CampaignCase | dict, dt: float | None = None) -> dict[str, An
         The case, or its :meth:`CampaignCase.to_dict` (what travels to a worker).
     dt : float, optional
         Control step [s]; default the twin's.
+    engine : str, optional
+        Shipped engine name or data set folder (:mod:`dftwin.engines`); default the engine in force.
 
     Returns
     -------
@@ -87,17 +107,18 @@ def run_case(case: CampaignCase | dict, dt: float | None = None) -> dict[str, An
     try:
         from ..uds.simulation import UnifiedDigitalSystem
 
-        nominal = _nominal(case.mode, float(case.load), tuple(sorted(case.conditions.items()))) \
+        eng = _engine_ref(engine)
+        nominal = _nominal(eng, case.mode, float(case.load), tuple(sorted(case.conditions.items()))) \
             if case.needs_nominal() else None
         sc = case.scenario(nominal)
         kw = {} if dt is None else {"dt": dt}
-        uds = UnifiedDigitalSystem(sc, model=_model(), **kw)
+        uds = UnifiedDigitalSystem(sc, model=_model(eng), engine=eng, **kw)
         res = uds.run(None, show_progress=False)
         row = evaluate_run(case, res.summary, res.events, res.columns, res.data, wall_time=res.wall_time)
         row["scenario"] = sc.to_dict()
     except Exception:  # noqa: BLE001 - one failing run must not stop the campaign; the row says why
         row = crash_row(case, traceback.format_exc())
-    row["key"] = case_key(case)
+    row["key"] = case_key(case, engine)
     row["case"] = case.to_dict()
     return row
 
@@ -176,7 +197,7 @@ def _jsonable(obj: Any) -> Any:
 def run_campaign(cases: Iterable[CampaignCase], workers: int = 2, progress: bool = True, *,
                  executor: Executor | None = None, scheduler: str | None = None,
                  results_path: str | Path | None = None, resume: bool = True,
-                 dt: float | None = None) -> list[dict]:
+                 dt: float | None = None, engine=None) -> list[dict]:
     """Run every case and return one result row per case, in case order.
 
     Parameters
@@ -199,6 +220,9 @@ def run_campaign(cases: Iterable[CampaignCase], workers: int = 2, progress: bool
         (``worker_error``), which run again (False: the file is started afresh).
     dt : float, optional
         Control step [s] of every run.
+    engine : str, path or EngineDataSet, optional
+        The engine every run uses (:mod:`dftwin.engines`); default the engine in force. It travels
+        to the workers with each case (a Dask worker does not share this process's environment).
 
     Returns
     -------
@@ -207,7 +231,8 @@ def run_campaign(cases: Iterable[CampaignCase], workers: int = 2, progress: bool
     from tqdm import tqdm
 
     cases = list(cases)
-    keys = [case_key(c) for c in cases]
+    engine = _engine_ref(engine)
+    keys = [case_key(c, engine) for c in cases]
     done: dict[str, dict] = {}
     fh = None
     if results_path is not None:
@@ -240,11 +265,11 @@ def run_campaign(cases: Iterable[CampaignCase], workers: int = 2, progress: bool
             pass
         elif executor is None and scheduler is None and workers <= 1:
             for _, c in todo:
-                store(run_case(c, dt))
+                store(run_case(c, dt, engine))
         else:
             pending = [i for i, _ in todo]
             for _attempt in range(1 + POOL_RESTARTS):
-                lost = _run_on_executor(cases, pending, executor, workers, scheduler, dt, store)
+                lost = _run_on_executor(cases, pending, executor, workers, scheduler, dt, store, engine)
                 if not lost or executor is not None or scheduler is not None:
                     break
                 pending = lost  # a worker process died (the pool is broken): a fresh pool runs the rest
@@ -263,12 +288,12 @@ def _worker_error_row(case: CampaignCase, key: str, why: str) -> dict:
     return row
 
 
-def _run_on_executor(cases, pending, executor, workers, scheduler, dt, store) -> list[int]:
+def _run_on_executor(cases, pending, executor, workers, scheduler, dt, store, engine=None) -> list[int]:
     """Submit ``pending`` case indices, store each row as it ends; return the indices lost with a broken pool."""
     lost: list[int] = []
     with contextlib.ExitStack() as stack:
         ex = executor if executor is not None else stack.enter_context(campaign_executor(workers, scheduler))
-        futs: dict[Future, int] = {ex.submit(run_case, cases[i].to_dict(), dt): i for i in pending}
+        futs: dict[Future, int] = {ex.submit(run_case, cases[i].to_dict(), dt, engine): i for i in pending}
         try:
             for f in as_completed(futs):
                 i = futs[f]
@@ -278,7 +303,7 @@ def _run_on_executor(cases, pending, executor, workers, scheduler, dt, store) ->
                     lost.append(i)
                     continue
                 except Exception as exc:  # noqa: BLE001 - a lost task: record it (rerun on resume), go on
-                    row = _worker_error_row(cases[i], case_key(cases[i]), repr(exc))
+                    row = _worker_error_row(cases[i], case_key(cases[i], engine), repr(exc))
                 store(row)
         except BaseException:
             for f in futs:

@@ -8,17 +8,16 @@ from this file (every number with its source there).
 from __future__ import annotations
 
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from ..errors import DftwinInputError
 
-_cache: dict[str, Any] | None = None
+_cache: dict[str, dict[str, Any]] = {}
 
 
 def load_protection_config(path: str | Path | None = None) -> dict[str, Any]:
-    """Read the protection data file (default ``dftwin/data/protection.toml``).
+    """Read the protection data file (default: that of the engine in force, :func:`dftwin.engines.active`).
 
     Parameters
     ----------
@@ -32,11 +31,13 @@ def load_protection_config(path: str | Path | None = None) -> dict[str, Any]:
         ``boost_validation``, ``boost_estimate``, ``overspeed_trip``,
         ``hunting``, ``actuator_watch``, ``load_acceptance``).
     """
-    global _cache
     if path is None:
-        if _cache is None:
-            _cache = tomllib.loads(resources.files("dftwin.data").joinpath("protection.toml").read_text())
-        return _cache
+        from ..engines import active
+
+        default = active().protection
+        if str(default) not in _cache:
+            _cache[str(default)] = tomllib.loads(default.read_text(encoding="utf-8"))
+        return _cache[str(default)]
     try:
         return tomllib.loads(Path(path).read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:

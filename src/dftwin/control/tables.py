@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -14,9 +13,11 @@ from ..errors import DftwinInputError
 
 
 def load_ecs_config(path: str | Path | None = None) -> dict[str, Any]:
-    """Read the ECS data file (default ``dftwin/data/ecs.toml``)."""
+    """Read the ECS data file (default: that of the engine in force, :func:`dftwin.engines.active`)."""
     if path is None:
-        return tomllib.loads(resources.files("dftwin.data").joinpath("ecs.toml").read_text())
+        from ..engines import active
+
+        return tomllib.loads(active().ecs.read_text(encoding="utf-8"))
     try:
         return tomllib.loads(Path(path).read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:

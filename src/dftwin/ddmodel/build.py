@@ -243,7 +243,7 @@ def heldout_table_text(table: dict) -> str:
     return "\n".join(lines)
 
 
-def fit_and_measure(doe: pd.DataFrame, out_dir, regressor: str = "slice", restarts: int = 8, seed: int = 0,
+def fit_and_measure(doe: pd.DataFrame, out_dir, regressor: str = "slice", restarts: int | None = None, seed: int = 0,
                     workers: int = 2, heldout: pd.DataFrame | None = None, where: str = "DoE frame",
                     progress: bool = True):
     """Fit a DD model on ``doe``, measure it on the held-out set, save it; return ``(model, table text)``.
@@ -265,8 +265,9 @@ def fit_and_measure(doe: pd.DataFrame, out_dir, regressor: str = "slice", restar
         model = train_slice_model(doe, where=where)
     elif regressor == "mlp":
         from dftwin.ddmodel.model import train_ddmodel
+        from dftwin.defaults import DEFAULT_RESTARTS
 
-        model = train_ddmodel(doe, restarts=restarts, seed=seed, where=where, workers=workers, progress=progress)
+        model = train_ddmodel(doe, restarts=restarts or DEFAULT_RESTARTS, seed=seed, where=where, workers=workers, progress=progress)
     else:
         raise ValueError(f"regressor: {regressor!r}; allowed 'slice' or 'mlp'")
     t_train = time.perf_counter() - t0

@@ -22,33 +22,47 @@ import json
 import os
 import sys
 import warnings
-from importlib import resources
 from pathlib import Path
 
 from ..errors import ModelFileError
 
 
 def data_hash() -> str:
-    """SHA-256 (16 hex) of the *values* of the engine and ECS data files the twin is built from.
+    """SHA-256 (16 hex) of the *values* of the engine and ECS data files the twin is built from
+    (those of the engine in force, :func:`dftwin.engines.active`).
 
     The parsed TOML is hashed, not the bytes: editing a comment or a source note does not
     invalidate a trained model, changing a number does.
     """
     import tomllib
 
+    from ..engines import active
+
     h = hashlib.sha256()
-    for name in ("engine_9l50df.toml", "ecs.toml"):
-        data = tomllib.loads(resources.files("dftwin.data").joinpath(name).read_text())
+    ds = active()
+    for f in (ds.spec, ds.ecs):
+        data = tomllib.loads(f.read_text(encoding="utf-8"))
         h.update(json.dumps(data, sort_keys=True).encode())
     return h.hexdigest()[:16]
 
 
 def _package_dir() -> Path:
-    return Path(str(resources.files("dftwin.data").joinpath("model")))
+    """The reference model folder of the engine in force's data set."""
+    from ..engines import active
+
+    return active().model
 
 
 def _cache_dir() -> Path:
-    return Path(os.environ.get("DFTWIN_CACHE", Path.home() / ".cache" / "dftwin")) / "model"
+    """The user-cache model folder of the engine in force (``model`` for the default engine)."""
+    from ..engines import active, is_default
+
+    ds = active()
+    root = Path(os.environ.get("DFTWIN_CACHE", Path.home() / ".cache" / "dftwin"))
+    if is_default(ds):
+        return root / "model"
+    tag = ds.name if ds.shipped else f"{ds.name}-{hashlib.sha256(str(ds.directory).encode()).hexdigest()[:8]}"
+    return root / f"model-{tag}"
 
 
 def _matches(d: Path) -> bool:
@@ -59,7 +73,7 @@ def _matches(d: Path) -> bool:
     return doc.get("training", {}).get("twin_data_hash") == data_hash()
 
 
-def build_model(directory: Path, *, design: str = "default", regressor: str = "slice", restarts: int = 8,
+def build_model(directory: Path, *, design: str = "default", regressor: str = "slice", restarts: int | None = None,
                 seed: int = 0, workers: int = 1, progress: bool = True, rounds: int = 2, heldout_per_mode: int = 400):
     """Run a DoE on the twin, fit the DD model, measure it on a held-out set, save it into ``directory``.
 
@@ -71,8 +85,8 @@ def build_model(directory: Path, *, design: str = "default", regressor: str = "s
         ``"default"`` (envelope design + ``rounds`` adaptive steps) or ``"paper"`` (Table 2).
     regressor : str
         ``"slice"`` (load-slice surfaces, the shipped kind) or ``"mlp"`` (paper 7-10-7-1 trainbr).
-    restarts : int
-        Restarts per network (``"mlp"`` only).
+    restarts : int, optional
+        Restarts per network (``"mlp"`` only; default :data:`dftwin.defaults.DEFAULT_RESTARTS`).
     seed, workers, progress
         Seed of designs and training, twin/training worker processes, progress bars.
     rounds : int
@@ -99,7 +113,9 @@ def build_model(directory: Path, *, design: str = "default", regressor: str = "s
     elif regressor == "mlp":
         from . import train_ddmodel
 
-        model = train_ddmodel(df, restarts=restarts, seed=seed, progress=progress, workers=workers)
+        from ..defaults import DEFAULT_RESTARTS
+
+        model = train_ddmodel(df, restarts=restarts or DEFAULT_RESTARTS, seed=seed, progress=progress, workers=workers)
     else:
         raise ValueError(f"regressor: {regressor!r}; allowed 'slice' or 'mlp'")
     table = evaluate_heldout(model, run_heldout(heldout_per_mode, workers=workers))

@@ -34,6 +34,7 @@ from dftwin.ddmodel.dataset import INPUTS, split_indices, validate_doe_frame
 from dftwin.ddmodel.network import forward, layer_sizes, n_weights, nguyen_widrow, unpack
 from dftwin.ddmodel.scaling import YMIN, MinMaxScaler
 from dftwin.ddmodel.trainbr import TrainSettings, blas_single_thread, trainbr
+from dftwin.defaults import DEFAULT_RESTARTS
 from dftwin.errors import DataFileError, ModelFileError, OperatingPointError
 from dftwin.signals import MODE_NAMES, MONITORED, SIGNALS
 
@@ -798,7 +799,7 @@ def _fit_network(job) -> Network:
 def train_ddmodel(
     doe: pd.DataFrame,
     outputs: Sequence[str] | None = None,
-    restarts: int = 5,
+    restarts: int = DEFAULT_RESTARTS,
     seed: int = 0,
     progress: bool = True,
     max_iter: int = 300,
@@ -821,8 +822,8 @@ def train_ddmodel(
     outputs : list of str, optional
         Outputs to model (default :data:`dftwin.signals.MONITORED`).
     restarts : int
-        Random Nguyen-Widrow restarts per network; the restart with the lowest
-        validation SSE is kept.
+        Random Nguyen-Widrow restarts per network (default :data:`DEFAULT_RESTARTS`); the
+        restart with the lowest validation SSE is kept.
     seed : int
         Seed of the train/validation split and the initial weights; the same
         seed and data give the same model.

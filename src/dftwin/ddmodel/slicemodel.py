@@ -321,11 +321,10 @@ class SliceModel:
 
 
 def ecs_load_breaks() -> list[float]:
-    """Load nodes [%] of the ECS setpoint tables (``data/ecs.toml``): corners of the outputs in load."""
-    import tomllib
-    from importlib import resources
+    """Load nodes [%] of the ECS setpoint tables (``ecs.toml`` of the engine in force): corners of the outputs in load."""
+    from ..control.tables import load_ecs_config
 
-    ecs = tomllib.loads(resources.files("dftwin.data").joinpath("ecs.toml").read_text())
+    ecs = load_ecs_config()
     nodes: set[float] = set()
 
     def walk(d):
@@ -342,13 +341,14 @@ def ecs_load_breaks() -> list[float]:
 def thermostat_kinks() -> list[float]:
     """Charge air temperatures [K] where the LT thermostatic valve leaves its minimum and is fully open.
 
-    From ``data/engine_9l50df.toml`` ``[charge_air_cooler]``: ``T_open + minimum_flow * band``
+    From the engine data file of the engine in force, ``[charge_air_cooler]``: ``T_open + minimum_flow * band``
     and ``T_open + band`` (the valve share is ``clip((T - T_open) / band, minimum_flow, 1)``).
     """
     import tomllib
-    from importlib import resources
 
-    eng = tomllib.loads(resources.files("dftwin.data").joinpath("engine_9l50df.toml").read_text())
+    from ..engines import active
+
+    eng = tomllib.loads(active().spec.read_text(encoding="utf-8"))
     c = eng.get("charge_air_cooler", {})
     try:
         t0, band, vmin = float(c["thermostat_opening_temperature"]), float(c["thermostat_band"]), float(c["thermostat_minimum_flow"])

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 
@@ -160,8 +159,10 @@ def load_signature_doc(doc: dict, axis: list[str], where: str) -> dict[str, Sign
 
 
 def read_signatures(name: str) -> dict | None:
-    """The parsed shipped file ``data/signatures/<name>.json`` or None when it does not exist."""
-    f = resources.files("dftwin.data").joinpath("signatures").joinpath(f"{name}.json")
+    """The parsed file ``<name>.json`` of the engine in force's signatures folder, or None when it does not exist."""
+    from ..engines import active
+
+    f = active().signatures / f"{name}.json"
     try:
         text = f.read_text(encoding="utf-8")
     except (FileNotFoundError, OSError):

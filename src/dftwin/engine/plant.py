@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 
@@ -43,8 +42,10 @@ from .turbine import Turbine
 from .xp import NUMPY
 
 def _thermal() -> dict:
-    """The parsed ``data/engine_thermal.toml`` (figures acting only away from fired operation)."""
-    return tomllib.loads(resources.files("dftwin.data").joinpath("engine_thermal.toml").read_text())
+    """The parsed ``engine_thermal.toml`` of the engine in force (figures acting only away from fired operation)."""
+    from ..engines import active
+
+    return tomllib.loads(active().thermal.read_text(encoding="utf-8"))
 
 
 N_STATES = 10

@@ -12,7 +12,6 @@ import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 from dftwin.errors import DftwinInputError
@@ -114,9 +113,12 @@ _NEEDS_SOURCE = ("limit", "delay", "hysteresis", "load_range", "startup_inhibit"
 
 
 def _read(path: str | Path | None, default: str) -> tuple[dict, str]:
-    if path is None:
-        text = resources.files("dftwin.data").joinpath(default).read_text(encoding="utf-8")
-        where = f"dftwin/data/{default}"
+    if path is None:  # the file of the engine in force (dftwin.engines.active)
+        from ..engines import active
+
+        f = active().file(default.removesuffix(".toml"))
+        text = f.read_text(encoding="utf-8")
+        where = f"dftwin/data/{default}" if f.name == default else f.name
     else:
         where = str(path)
         try:

@@ -23,6 +23,9 @@ from typing import Any
 import numpy as np
 
 from ..control.actuator_watch import ActuatorWatch
+from ..control.tables import load_ecs_config
+from ..engine.spec import EngineSpec
+from ..engines import EngineDataSet, resolve, using
 from ..control.load_acceptance import LoadAcceptance
 from ..control.protection_config import load_protection_config
 from ..control.sensor_supervisor import ControlSensorSupervisor
@@ -175,20 +178,34 @@ class UnifiedDigitalSystem:
         EDS cycle [s].
     cf_ramp : float
         Time over which a new correction factor is ramped in [s] (0: a step).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`: a shipped name or a data set folder; default the engine
+        in force). Its engine, ECS, alarm, safety and protection data build the loop; the
+        scenario's ``load_model``, else the data set's, is the shaft load.
     """
 
     def __init__(self, scenario: Scenario, model=None, eds_options: dict | None = None, dt: float = DEFAULT_DT,
-                 eds_period: float = 0.1, cf_ramp: float = 2.0) -> None:
+                 eds_period: float = 0.1, cf_ramp: float = 2.0,
+                 engine: str | Path | EngineDataSet | None = None) -> None:
+        #: The engine data set the loop is built from (every data file of the run).
+        self.engine = resolve(engine)
+        with using(self.engine):
+            self._build(scenario, model, eds_options, dt, eds_period, cf_ramp)
+
+    def _build(self, scenario, model, eds_options, dt, eds_period, cf_ramp) -> None:
+        eng = self.engine
         self.scenario = scenario
         self.dt = dt
         op = scenario.operating_point
-        self.twin = settled_twin(op, dt=dt)
+        self.load_model = scenario.load_model or eng.load_model
+        self.twin = settled_twin(op, dt=dt, spec=EngineSpec.load(eng.spec), ecs_config=load_ecs_config(eng.ecs),
+                                 load_model=self.load_model)
         self.twin.time = 0.0
         self.fos = FaultInjector(list(scenario.faults), dt, seed=scenario.seed)
         #: Mechanical degradations of the scenario: they act on the plant physics, never on readings.
         self.degradation = DegradationSchedule(scenario.degradations)
-        self.ams = AlarmMonitor()
-        self.ess = GasSafety()
+        self.ams = AlarmMonitor(eng.alarms)
+        self.ess = GasSafety(eng.ess)
         self.eds = None
         self.notices: list[str] = []
         if scenario.uds_enabled:
@@ -219,7 +236,7 @@ class UnifiedDigitalSystem:
         self.views: dict[str, float] = {}
         # closed-loop protection (data/protection.toml): control-sensor validation, overspeed trip,
         # loading ramp, actuator watch
-        prot = load_protection_config()
+        prot = load_protection_config(eng.protection)
         self._prot = prot
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
@@ -590,8 +607,10 @@ class UnifiedDigitalSystem:
         rec = Recorder(out_dir, cols, force=force, summary=summary) if out_dir is not None else _MemoryRecorder(cols)
         self._rec = rec
         steps = int(round(sc.duration / self.dt))
+        summary["engine"] = self.engine.name
+        summary["load_model"] = self.load_model
         wall0 = _time.perf_counter()
-        with rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
+        with using(self.engine), rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
             for note in self.notices:
                 rec.event({"time": 0.0, "source": "UDS", "kind": "notice", "signal": None, "severity": "info", "message": note})
             for k in range(steps + 1):
@@ -683,7 +702,9 @@ class UnifiedDigitalSystem:
 
 
 def run_scenario(scenario: Scenario, out_dir: str | Path | None = None, *, force: bool = False, model=None,
-                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT) -> RunResult:
-    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`)."""
-    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt)
+                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT,
+                 engine: str | Path | EngineDataSet | None = None) -> RunResult:
+    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`) on ``engine``
+    (a shipped name or a data set folder; default the engine in force, :func:`dftwin.engines.active`)."""
+    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt, engine=engine)
     return uds.run(out_dir, force=force, show_progress=show_progress)
