@@ -78,12 +78,22 @@ class Monitor:
         Stop after this wall-clock time [s] whatever happens (a bound for tests and scripts).
     reconnect_delay : float
         Wait between two connection attempts [s].
+    security : dict, optional
+        The secure channel and certificate identity (:func:`dftwin.live.security.secure_client`):
+        ``security`` = (policy, mode) or None, ``certificate``, ``private_key`` (the client's
+        application certificate; self-signed when absent), ``server_certificate`` (pinned),
+        ``user_certificate``, ``user_key`` (an X509 user identity instead of user + password).
+    publish : dict, optional
+        Publish the verdicts (:class:`dftwin.live.publish.VerdictPublisher`): ``url`` of the
+        monitor's own OPC UA server and its security keys (``security``, ``users``,
+        ``certificate``, ``private_key``).
     """
 
     def __init__(self, url: str, tagmap: TagMap, model, out_dir=None, *, closed_loop: bool = False,
                  user: str | None = None, password: str | None = None, action_interval: float | None = None,
                  duration: float | None = None, max_wall: float | None = None, reconnect_delay: float = 1.0,
-                 publishing_interval: float = 0.05, web: tuple[str, int] | None = None) -> None:
+                 publishing_interval: float = 0.05, web: tuple[str, int] | None = None,
+                 security: dict | None = None, publish: dict | None = None) -> None:
         from ..eds import EngineDiagnostics
 
         if not url.startswith("opc.tcp://"):
@@ -96,6 +106,8 @@ class Monitor:
         self.eds = EngineDiagnostics(model, **opts)
         self.earlier: list[dict] = []
         self.closed_loop, self.user, self.password = closed_loop, user, password
+        self.security_options = dict(security or {})
+        self.channel: str | None = None
         self.duration, self.max_wall, self.reconnect_delay = duration, max_wall, reconnect_delay
         self.publishing_interval = publishing_interval
         self.out_dir = Path(out_dir) if out_dir is not None else None
@@ -274,12 +286,18 @@ class Monitor:
 
     # ------------------------------------------------------------------ the connection
     async def _session(self, ua, Client) -> None:
+        from .security import secure_client
+
         client = Client(self.url, timeout=4.0)
-        if self.user:
-            client.set_user(self.user)
-            client.set_password(self.password or "")
+        sec = self.security_options
+        await secure_client(client, security=sec.get("security"), certificate=sec.get("certificate"),
+                            private_key=sec.get("private_key"), server_certificate=sec.get("server_certificate"),
+                            user=self.user, password=self.password, user_certificate=sec.get("user_certificate"),
+                            user_key=sec.get("user_key"))
         async with client:
             self._lost = False
+            pol = client.security_policy
+            self.channel = "None" if pol.Mode == ua.MessageSecurityMode.None_ else f"{pol.URI.rsplit('#', 1)[-1]},{pol.Mode.name}"
             idx = await client.get_namespace_index(self.map.namespace)
             nodes = {k: client.get_node(_node_id(ua, nid, idx)) for k, nid in self.map.all_read_nodes().items()}
             self._keys = {n.nodeid: k for k, n in nodes.items()}
@@ -380,7 +398,7 @@ class Monitor:
             "final_reference": dict(self.eds.reference), "imposed": list(self.imposed_log), "alarms": list(self.alarms),
             "earlier_runs": list(self.earlier),
             "live": {
-                "closed_loop": self.closed_loop, "eds_cycles": self.cycles, "engine_time_end": self.engine_time,
+                "closed_loop": self.closed_loop, "channel": self.channel, "eds_cycles": self.cycles, "engine_time_end": self.engine_time,
                 "stale_periods": self.stale_periods, "reconnects": self.reconnects, "writes": list(self.writes),
                 "wall_time_s": wall, "cpu_s": cpu, "cpu_fraction_of_one_core": cpu / wall if wall > 0 else None,
                 "latency_s": {"median": statistics.median(lat), "p95": lat[int(0.95 * (len(lat) - 1))], "max": lat[-1],

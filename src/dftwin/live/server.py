@@ -5,7 +5,8 @@ every ``publish_period`` of engine time the readings, the EDS inputs, the condit
 actuators and the NE 107 health states are written to their nodes (engineering units, EURange,
 a status code per value), the loop's events (AMS alarms, ESS, ECS, FOS) go out as OPC UA events.
 Anonymous clients may read and subscribe; writes (load demand, live faults, correction factors,
-the imposed waste gate) need a user with a password.
+the imposed waste gate) need a user with a password or a trusted certificate, over the ``None``
+or the Basic256Sha256 Sign / SignAndEncrypt endpoints (:mod:`dftwin.live.security`).
 """
 
 from __future__ import annotations
@@ -23,50 +24,14 @@ from .nodes import EDS_INPUTS, load_node_map, node_id, range_of, unit_of
 
 log = logging.getLogger("dftwin.live.server")
 
-_WRITE_REQUESTS = ("WriteRequest_Encoding_DefaultBinary", "CallRequest_Encoding_DefaultBinary")
-
-
 def _ua():
     try:
         import asyncua  # noqa: F401
     except ImportError as exc:  # pragma: no cover - tests skip without the extra
         raise ImportError("dftwin serve-engine needs the optional extra 'live': pip install 'dftwin[live]'") from exc
     from asyncua import Server, ua
-    from asyncua.crypto.permission_rules import SimpleRoleRuleset, User, UserRole
 
-    return Server, ua, SimpleRoleRuleset, User, UserRole
-
-
-def _user_manager(users: dict[str, str]):
-    _, _, _, User, UserRole = _ua()
-    import hmac
-
-    class _Users:
-        """Anonymous: read-only; a known user with the right password: read and write; else refused."""
-
-        def get_user(self, iserver, username=None, password=None, certificate=None):
-            if username is None and not certificate:
-                return User(role=UserRole.Anonymous)
-            want = users.get(username or "")
-            if isinstance(password, (bytes, bytearray)):
-                password = bytes(password).decode("utf-8", "replace")
-            if want is not None and password is not None and hmac.compare_digest(str(password), want):
-                return User(role=UserRole.User, name=username)
-            return None
-
-    return _Users()
-
-
-def _ruleset():
-    _, ua, SimpleRoleRuleset, _, UserRole = _ua()
-
-    class _ReadOnlyAnonymous(SimpleRoleRuleset):
-        def __init__(self):
-            super().__init__()
-            writes = {ua.NodeId(getattr(ua.ObjectIds, n)) for n in _WRITE_REQUESTS}
-            self._permission_dict[UserRole.Anonymous] = set(self._permission_dict[UserRole.User]) - writes
-
-    return _ReadOnlyAnonymous()
+    return Server, ua
 
 
 @dataclass
@@ -87,6 +52,12 @@ class ServeOptions:
         User name -> password of the users who may write.
     modbus_port : int or None
         Port of the Modbus TCP mirror (None: no mirror).
+    security : tuple of str
+        Endpoint kinds offered (:data:`dftwin.live.security.ENDPOINTS`; default all three).
+    trusted_certificates : tuple of str
+        Client certificate files whose holders may write (X509 user token or channel certificate).
+    certificate, private_key : str or None
+        The server's certificate and key files (None: a self-signed pair, made on first use).
     """
 
     host: str = "127.0.0.1"
@@ -96,6 +67,10 @@ class ServeOptions:
     duration: float | None = None
     users: dict[str, str] = field(default_factory=dict)
     modbus_port: int | None = None
+    security: tuple[str, ...] = ("None", "Basic256Sha256,Sign", "Basic256Sha256,SignAndEncrypt")
+    trusted_certificates: tuple[str, ...] = ()
+    certificate: str | None = None
+    private_key: str | None = None
 
 
 class EngineServer:
@@ -126,7 +101,7 @@ class EngineServer:
     # ------------------------------------------------------------------ address space
     async def _variable(self, parent, idx, nid: str, name: str, value, unit: str | None = None,
                         rng: tuple[float, float] | None = None, writable: bool = False, description: str = ""):
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         browse = nid.rsplit(".", 1)[-1] if name is None else name
         var = await parent.add_variable(ua.NodeId(nid, idx), ua.QualifiedName(browse, idx), value)
         if unit is not None:
@@ -143,7 +118,7 @@ class EngineServer:
         return var
 
     async def _build(self, server, idx) -> None:
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         m, inp = self.map["nodes"], self.map["inputs"]
         eng = self.engine
         objects = server.nodes.objects
@@ -201,7 +176,7 @@ class EngineServer:
 
     # ------------------------------------------------------------------ publish
     def _status(self, value: float, rng) -> object:
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         if not math.isfinite(value):
             return ua.StatusCode(ua.StatusCodes.BadSensorFailure)
         if rng is not None and not (rng[0] <= value <= rng[1]):
@@ -209,7 +184,7 @@ class EngineServer:
         return ua.StatusCode(ua.StatusCodes.Good)
 
     async def _put(self, nid: str, value, status=None) -> None:
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         var = self.nodes[nid]
         if isinstance(value, float):
             dv = ua.DataValue(ua.Variant(value, ua.VariantType.Double), StatusCode=status or self._status(value, None),
@@ -219,7 +194,7 @@ class EngineServer:
         await self.server.write_attribute_value(var.nodeid, dv)
 
     async def _publish(self) -> None:
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         eng, m = self.engine, self.map["nodes"]
         self._stamp = datetime.now(timezone.utc)
         for s in SENSORS:
@@ -250,7 +225,7 @@ class EngineServer:
                                                 ua.DataValue(ua.Variant(self.heartbeat, ua.VariantType.UInt32)))
 
     async def _send_events(self) -> None:
-        _, ua, *_ = _ua()
+        _, ua = _ua()
         sev = self.map["events"]
         for ev in self.engine.take_events():
             e = self.events.event
@@ -300,13 +275,17 @@ class EngineServer:
     # ------------------------------------------------------------------ run
     async def run(self) -> None:
         """Serve until :meth:`stop` or the duration is reached."""
-        Server, ua, *_ = _ua()
-        server = Server(user_manager=_user_manager(self.opt.users))
+        Server, ua = _ua()
+        from .security import secure_server
+
+        server = Server()
         self.server = server
         await server.init()
-        server.set_endpoint(f"opc.tcp://{self.opt.host}:{self.opt.port}/")
-        server.set_server_name(self.map["server"]["name"])
-        server.set_security_policy([ua.SecurityPolicyType.NoSecurity], permission_ruleset=_ruleset())
+        o = self.opt
+        self.certificate = await secure_server(
+            server, name=self.map["server"]["name"], role="engine-server", endpoint=f"opc.tcp://{o.host}:{o.port}/",
+            kinds=o.security, users=o.users, trusted=o.trusted_certificates, certificate=o.certificate,
+            private_key=o.private_key)
         idx = await server.register_namespace(self.map["server"]["namespace"])
         await self._build(server, idx)
         if self.opt.modbus_port is not None:
