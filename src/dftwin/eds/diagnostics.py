@@ -239,6 +239,11 @@ class EngineDiagnostics:
         self._ref, self._ma_val, self._ec, self._rd = nanv, nanv.copy(), nanv.copy(), nanv.copy()
         self._active = np.zeros(n, bool)
         self._nans = [_NAN] * n
+        self._sd = None
+        self._bands = None
+        self._checkable_cache: dict = {}
+        self._base_active_key: tuple | None = None
+        self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
 
     # ================================================================== public
@@ -361,12 +366,14 @@ class EngineDiagnostics:
             try:
                 # the DD prediction is a pure function of the 7 conditions: at constant conditions
                 # (the steady state the EDS judges) the last one is reused, exactly
-                key = tuple(conditions.get(k) for k in _CONDITION_KEYS)
+                key = tuple(map(conditions.get, _CONDITION_KEYS))
                 if key == self._pred_key:
                     vals, std = self._pred
+                    reused = True
                 else:
                     vals, std = self.model.predict_one(conditions)
                     self._pred_key, self._pred = key, (vals, std)
+                    reused = False
                 ref_ok = isinstance(vals, Mapping)
             except Exception as exc:  # the model refuses these conditions: no judgement
                 reason = f"{type(exc).__name__}: {exc}"
@@ -374,10 +381,17 @@ class EngineDiagnostics:
                 reason = "the model returned no values"
         else:
             reason = "operating conditions unusable (load or mode missing or not finite)"
-        if ref_ok:
+        if ref_ok and reused and self._ref_ok:
+            # the same prediction as the last cycle (steady conditions): its arrays and bands are reused
+            self._cond_last = conditions
+            ref, sd = self._ref, self._sd
+        elif ref_ok:
             self._cond_last = conditions
             ref = _array(vals, names, self._nans)
             sd = _array(std, names, self._nans) if cfg.std_factor > 0.0 and isinstance(std, Mapping) and std else None
+            self._sd = sd
+            self._bands = None
+            self._base_active_key = None
             self.reference = dict(vals)
             self._extrapolated = _num(vals.get("extrapolated", 0.0)) > 0.5
             if not self._ref_ok:
@@ -385,6 +399,10 @@ class EngineDiagnostics:
         else:
             ref = np.full(len(names), np.nan)
             sd = None
+            self._sd = None
+            self._bands = None
+            self._base_active_key = None
+            self._pred_key = None
             if self._ref_ok:
                 self._emit(events, t, "EDS", "reference", None, "warning",
                            f"no DD reference ({reason}): judgement suspended", message=True)
@@ -413,10 +431,14 @@ class EngineDiagnostics:
             self._last_load = load
         checkable = mode_active
         if actuators and self._position_idx:
-            fed = [i for i, a in self._position_idx if a in actuators]
-            if fed:
-                checkable = mode_active.copy()
-                checkable[fed] = False  # a held actuator is judged by command vs position, not as frozen
+            ck = (mode_key, tuple(actuators))
+            got = self._checkable_cache.get(ck)
+            if got is None:
+                fed = [i for i, a in self._position_idx if a in actuators]
+                got = mode_active.copy()
+                got[fed] = False  # a held actuator is judged by command vs position, not as frozen
+                self._checkable_cache[ck] = got
+            checkable = got
         changed = self._fail.update(t, v, code, ref, checkable, skip_rate=skip, demand_since=self._load_change_t)
         self._skip_rate = False
         if changed.size:
@@ -441,21 +463,28 @@ class EngineDiagnostics:
         if self._cycles % 10 == 0:
             self._noise_check(t, events)
         diff = ma - ref
-        aref = np.abs(ref)
         ec = np.abs(diff) / np.abs(0.5 * (ref + ma))
         rd = diff / ref
-        active = mode_active & (aref > self._floor) & np.isfinite(ec)
-        if np.count_nonzero(self._fail.failed):
+        bk = mode_key
+        if self._base_active_key != bk:  # parameters judged here (mode, floor): fixed while the reference is
+            self._base_active = mode_active & (np.abs(ref) > self._floor)
+            self._base_active_key = bk
+        active = self._base_active & np.isfinite(ec)
+        if self._fail._any_failed:
             active &= self._fail.failed == 0
         if self._status_failed or self._noisy:
             active &= ~self._excluded_mask()
-        if sd is not None:
-            normal = np.fmax(self._normal, (cfg.std_factor * sd) / aref)
-            warning = np.fmax(self._warning, normal)
-        else:
+        if sd is None:
             normal, warning = self._normal, self._warning
+        elif self._bands is not None:
+            normal, warning = self._bands
+        else:
+            normal = np.fmax(self._normal, (cfg.std_factor * sd) / np.abs(ref))
+            warning = np.fmax(self._warning, normal)
+            self._bands = (normal, warning)
         level = (ec > normal).view(np.int8) + (ec > warning).view(np.int8)
-        signed = np.where(active & (rd < 0), -level, np.where(active, level, 0)).astype(np.int8)
+        signed = np.where(rd < 0, -level, level)
+        signed *= active
         self._lev.push(signed)
         self._rdbuf.push(rd)
         self._ma_val, self._ec, self._rd, self._active, self._level = ma, ec, rd, active, level

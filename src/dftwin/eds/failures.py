@@ -109,6 +109,15 @@ class SensorFailureDetector:
         self.failed = np.zeros(n, np.int8)
         self.last_bad = np.full(n, -np.inf)
         self._none = np.zeros(0, dtype=np.intp)
+        # precomputed for the per-cycle path
+        with np.errstate(all="ignore"):
+            self._mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+            self._half = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (hi - lo), np.inf)
+        self._one_sided = bool(np.any(np.isfinite(lo) ^ np.isfinite(hi)))  # then the plain comparison
+        self._rate_dt = math.nan
+        self._rate_thr = rate
+        self._any_failed = False
+        self._responsive_idx = [int(i) for i in np.flatnonzero(self.responsive)]
 
     def update(self, t: float, v: np.ndarray, nonfinite_code: np.ndarray | None, ref: np.ndarray,
                checkable: np.ndarray, skip_rate: bool = False, demand_since: float = math.nan) -> np.ndarray:
@@ -140,17 +149,23 @@ class SensorFailureDetector:
         diff = v - self.last
         adiff = np.abs(diff)
         dt = t - self.last_t
-        oor = (v < self.lo) | (v > self.hi)
-        rate = adiff > self.max_rate * dt if (not skip_rate and dt > 0.0) else None
+        oor = (v < self.lo) | (v > self.hi) if self._one_sided else np.abs(v - self._mid) > self._half  # NaN: False
+        rate = None
+        if not skip_rate and dt > 0.0:
+            if dt != self._rate_dt:
+                self._rate_dt, self._rate_thr = dt, self.max_rate * dt
+            rate = adiff > self._rate_thr
         # frozen: count of cycles the reading stayed exactly the same
         same = diff == 0.0
         self.const_n = (self.const_n + 1.0) * same
-        self.ref0 = np.where(same, self.ref0, ref)
+        n_same = np.count_nonzero(same)
+        # the reference at the start of a constant stretch (every reading moved: this cycle's)
+        self.ref0 = np.where(same, self.ref0, ref) if n_same else ref
         # noise: fraction of sign reversals of the differences, judged every frozen window
         step = adiff > self.min_step
         self.flips += (diff * self.last_diff < 0.0) & step
         self.steps += step
-        self.last_diff = np.where(step, diff, self.last_diff)
+        np.copyto(self.last_diff, diff, where=step)
         self._count += 1
         if self._count >= self.frozen_cycles:
             self.noisy |= (self.steps >= 0.5 * self._count) & (self.flips >= self.flip_fraction * self.steps)
@@ -160,24 +175,29 @@ class SensorFailureDetector:
         self.last = v
         self.last_t = t
         # cycles the reading stayed constant while the reference was away from its value at the start
-        cand = self.const_n >= 1.0
-        if np.count_nonzero(cand):
-            moved = cand & (np.abs(ref - self.ref0) > self.ref_change * np.abs(ref))
+        if n_same:  # (const_n >= 1 exactly where the reading stayed the same this cycle)
+            moved = same & (np.abs(ref - self.ref0) > self.ref_change * np.abs(ref))
             self.moved_n = (self.moved_n + 1.0) * moved
         elif self._moved_any:
             self.moved_n[:] = 0.0
         self._moved_any = bool(np.count_nonzero(self.moved_n))
         frozen = self.const_n >= self.frozen_cycles - 1
         if math.isfinite(demand_since) and self.responsive_any:
+            # the load-responsive sensors (engine speed): a few, in Python scalars
             since = t - demand_since
-            const_t = self.const_n * (max(0.0, dt))
-            stuck = self.responsive & (since >= self.response_time) & (const_t > since + 1e-9)
-            frozen = frozen | stuck
-            if np.count_nonzero(stuck):
-                self.moved_n = np.where(stuck, self.frozen_cycles, self.moved_n)
+            if since >= self.response_time:
+                for i in self._responsive_idx:
+                    if self.const_n[i] * max(0.0, dt) > since + 1e-9:
+                        frozen[i] = True
+                        self.moved_n[i] = self.frozen_cycles
         if np.count_nonzero(frozen):
             frozen &= self.sensor & (checkable | self.responsive) & (self.noisy | (self.moved_n >= self.frozen_cycles))
             frozen &= ~((v == self.sat_lo) | (v == self.sat_hi))
+        anyflag = frozen | oor
+        if rate is not None:
+            anyflag |= rate
+        if nonfinite_code is None and not self._any_failed and not np.count_nonzero(anyflag):
+            return self._none  # the healthy fast path: nothing failed, nothing failing
         bad = np.where(frozen, FROZEN, 0)
         if rate is not None:
             bad = np.where(rate, RATE, bad)
@@ -185,12 +205,13 @@ class SensorFailureDetector:
         if nonfinite_code is not None:
             bad = np.where(nonfinite_code > 0, nonfinite_code, bad)
         isbad = bad > 0
-        if not np.count_nonzero(isbad) and not np.count_nonzero(self.failed):
+        if not np.count_nonzero(isbad) and not self._any_failed:
             return self._none
         new = np.where(isbad, bad, np.where(t - self.last_bad >= self.hold - 1e-9, 0, self.failed)).astype(np.int8)
         self.last_bad = np.where(isbad, t, self.last_bad)
         changed = np.flatnonzero(new != self.failed)
         self.failed = new
+        self._any_failed = bool(np.count_nonzero(new))
         return changed
 
 
