@@ -560,7 +560,7 @@ class EngineDiagnostics:
         skip = self._ep.excluded | self._failed_sensors() | self._status_failed
         candidates = self._candidates.get(self._mode or 1, set())
         for sset in self._sigsets.get(set_key, ()):
-            for h, (sizes, rd) in zip(sset.hypotheses, sset.at(float(self._steady.load))):
+            for h, (sizes, rd) in zip(sset.hypotheses, sset.at(float(self._steady.load), self._cond_last)):
                 if h.kind == "sensor":
                     if h.target in skip or h.target not in candidates:
                         continue
@@ -654,6 +654,9 @@ class EngineDiagnostics:
         if best.kind == "degradation":
             self._mechanical(t, best, dec, events)
             return
+        bg = getattr(dec, "background", None)  # a degradation fitted together with the sensor fault
+        if bg is not None and bg.theta and bg.theta[0] >= self._min_degradation(bg.targets[0]):
+            self._mechanical(t, bg, dec, events)
         sensors = [s for s in best.targets]
         for s, th, sg in zip(best.targets, best.theta, best.sigma):
             if s not in ep.announced_set:

@@ -94,6 +94,9 @@ class Decision:
     consistent: bool = False
     isolated: bool = False
     n: int = 0
+    #: a degradation fitted together with the sensor fault(s) of ``best`` (the engine degrades
+    #: while a sensor is in error): reported as mechanical, never corrected
+    background: Fit | None = None
 
 
 def _lower_inverse(chol: np.ndarray) -> np.ndarray:
@@ -236,14 +239,35 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     members = [order[0]]
     thetas = [singles[order[0]].theta[0]]
     j_set = singles[order[0]].cost
-    sensor_kind = singles[order[0]].kind == "sensor"
-    while sensor_kind and len(members) < cfg.max_faults:
+
+    def consistent(mem: list[int], ths: list[float]) -> bool:
+        """The set's own cost, with the signatures' error, within the chi-square quantile."""
+        pred = np.zeros(n)
+        for m, th in zip(mem, ths):
+            pred = pred + _response(hyps[m][3], hyps[m][4], th)
+        cov = chol @ chol.T + np.diag((cfg.signature_error * pred) ** 2)
+        res = r - pred
+        try:
+            j_aug = float(res @ np.linalg.solve(cov, res))
+        except np.linalg.LinAlgError:
+            return False
+        return j_aug <= chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
+
+    # sensor faults on top of the first explanation: sensors on a sensor, or sensors on ONE degradation
+    # (a sensor fault while the engine degrades; the degradation and the sensor sizes fitted together)
+    first_kind = singles[order[0]].kind
+    grow = first_kind in ("sensor", "degradation")
+    while grow and sum(1 for m in members if singles[m].kind == "sensor") < cfg.max_faults:
+        has_deg = any(singles[m].kind == "degradation" for m in members)
         base = rw.copy()
         for m, t in zip(members, thetas):
             base -= _response(wh[m][0], wh[m][1], t)
         cand = []
         for i, f in enumerate(singles):
-            if i in members or f.kind != "sensor" or f.targets[0] in cfg.single_only:
+            if i in members:
+                continue
+            if not ((f.kind == "sensor" and f.targets[0] not in cfg.single_only)
+                    or (f.kind == "degradation" and not has_deg)):
                 continue
             th, j, _ = segment_fit(base, *wh[i])
             cand.append((j, i, th))
@@ -251,14 +275,23 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             break
         _, i_add, th_add = min(cand)
         th_new, _, j_new = refit(members + [i_add], thetas + [th_add])
-        if j_set - j_new - extra < cfg.margin or min(abs(x) for x in th_new) < cfg.min_size:
+        new = members + [i_add]
+        sens = [abs(x) for x, m in zip(th_new, new) if singles[m].kind == "sensor"]
+        if j_set - j_new - extra < cfg.margin or (sens and min(sens) < cfg.min_size):
             break  # each member must lower D by the margin and be a fault of reportable size
-        members.append(i_add)
+        if any(singles[m].kind == "degradation" for m in new) and (consistent(members, thetas)
+                                                                  or not consistent(new, th_new)):
+            # a sensor beside a degradation only when the degradation alone cannot explain the
+            # pattern (within the signatures' error) and the two together can: a degradation's
+            # own signature mismatch must never be absorbed as a CF on a healthy sensor
+            break
+        members = new
         thetas = th_new
         j_set = j_new
     thetas, sigmas, j_set = refit(members, thetas)
     kinds = {singles[m].kind for m in members}
-    kind = singles[members[0]].kind if len(members) == 1 else "sensors"
+    kind = (singles[members[0]].kind if len(members) == 1
+            else "mixed" if "degradation" in kinds else "sensors")
     best = Fit("+".join(singles[m].name for m in members), kind if kinds else "healthy",
                tuple(t for m in members for t in singles[m].targets), tuple(thetas), tuple(sigmas), j_set,
                j_set + priors.get(singles[members[0]].kind, 0.0) + extra * (len(members) - 1), dof=len(members))
@@ -333,7 +366,21 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         j_aug = best.cost
     dec.consistent = min(best.cost, j_aug) <= chi2_quantile(cfg.alpha_consistent, max(1, n - best.dof))
     dec.isolated = detected and dec.consistent and margin >= cfg.margin
+    if best.kind == "mixed":
+        _split_mixed(dec, best, {h[0]: h[1] for h in hyps})
     return dec
+
+
+def _split_mixed(dec: Decision, best: Fit, kinds: dict[str, str]) -> None:
+    """A degradation + sensor set: ``dec.best`` the sensor part, ``dec.background`` the degradation."""
+    parts = list(zip(best.name.split("+"), best.targets, best.theta, best.sigma))
+    deg = [p for p in parts if kinds.get(p[0]) == "degradation"]
+    sen = [p for p in parts if kinds.get(p[0]) != "degradation"]
+    d = deg[0]
+    dec.background = Fit(d[0], "degradation", (d[1],), (d[2],), (d[3],), best.cost, best.score, dof=1)
+    dec.best = Fit("+".join(p[0] for p in sen), "sensor" if len(sen) == 1 else "sensors",
+                   tuple(p[1] for p in sen), tuple(p[2] for p in sen), tuple(p[3] for p in sen),
+                   best.cost, best.score, dof=best.dof)
 
 
 @dataclass

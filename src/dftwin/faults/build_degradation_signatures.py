@@ -9,11 +9,11 @@ the same as the EDS's ``sensor.json``)::
      "modes": {"gas": {"loads": [...], "hypotheses": {"<component>": {
          "kind": "degradation", "target": "<component>", "size": <reference severity>,
          "advice": "...", "rd": [[rd per parameter] per load],
-         "sizes": [size / 2, size], "rd_by_size": [[[...]]]}}}, ...}}
+         "sizes": [severities], "rd_by_size": [[[...]]]}}}, ...}}
 
 For every component of ``data/degradations.toml``, per mode and load of a grid,
-the engine is degraded at its reference severity (and at half of it, for the
-linearity check), *in closed loop*: the ECS acts (the governor adds fuel, in gas
+the engine is degraded at several severities (:data:`SIZE_FRACTIONS` of its
+reference severity, up to its ``max_severity``), *in closed loop*: the ECS acts (the governor adds fuel, in gas
 mode the waste gate closes to hold boost), the batch is settled, and the
 relative deviation ``rd = (degraded - healthy) / healthy`` of every monitored
 parameter (true values: the sensors are healthy) is recorded against the
@@ -25,8 +25,8 @@ Three sets, as for the sensor signatures: ``diesel``, ``gas`` and
 the paper's U-2 test: the boost loop is open, the degradation then shows on the
 boost instead of the EWG). All engines of all sets are one batch of the twin.
 
-The console prints the linearity check: for each set and component the largest
-``|rd(size) - 2 rd(size / 2)|`` against the largest ``|rd(size)|``.
+The console prints the linearity check: for each set and component how far the
+response at the largest severity is from the reference signature scaled up.
 """
 
 from __future__ import annotations
@@ -49,12 +49,34 @@ from .degradation import CYLINDER_COMPONENTS, component_info, components, plant_
 
 SCHEMA = "dftwin-signatures/1"
 GENERATED_BY = "python -m dftwin.faults.build_degradation_signatures"
-#: Load grid [% MCR] per set, the same as the sensor signatures (data/signatures/sensor.json):
-#: gas mode below 25 % is outside the DD model's DoE (paper Table 2).
-LOADS = {"diesel": (10.0, 25.0, 50.0, 75.0, 100.0), "gas": (25.0, 50.0, 75.0, 100.0),
-         "gas_ewg_imposed": (25.0, 50.0, 75.0, 100.0)}
-#: Severities computed, as fractions of the reference severity (the last one is stored as ``rd``).
-SIZE_FRACTIONS = (0.5, 1.0)
+#: Load grid [% MCR] per set: the sensor signatures' grid (data/signatures/sensor.json) with the
+#: midpoints added, since a degradation's response bends with load (in gas mode the EWG
+#: opening and its margin to the stop change along the load line); gas mode below 25 % is
+#: outside the DD model's DoE (paper Table 2).
+LOADS = {"diesel": (10.0, 25.0, 37.5, 50.0, 62.5, 75.0, 87.5, 100.0),
+         "gas": (25.0, 37.5, 50.0, 62.5, 75.0, 87.5, 100.0),
+         "gas_ewg_imposed": (25.0, 37.5, 50.0, 62.5, 75.0, 87.5, 100.0)}
+#: Severities computed, as multiples of the component's reference severity, capped at its
+#: ``max_severity`` (data/degradations.toml): the response is non-linear in the severity (the
+#: turbocharger's power balance; in gas mode the EWG reaching its stop), so the EDS fits the
+#: severity on this piecewise-linear curve instead of scaling one signature. ``rd`` stores the
+#: reference severity (multiple 1).
+SIZE_FRACTIONS = (0.5, 1.0, 2.0, 4.0)
+
+
+#: Boundary conditions the signatures are computed at [K]: the corners of the paper's Table 2
+#: range (the DD model's trained range) of the two that move a degradation's relative response
+#: most (the charge air temperature through the cooler, NOx and the exhaust temperatures through
+#: the charge temperature); the EDS interpolates bilinearly between them. The first corner is
+#: the nominal operating point (``rd`` and ``rd_by_size`` are stored there).
+CONDITIONS = {"ambient_temperature": (298.1, 318.1), "air_cooler_coolant_temperature": (298.1, 311.1)}
+
+
+def severities(component: str) -> tuple[float, ...]:
+    """Severities [-] the signature of ``component`` is computed at (sorted, distinct)."""
+    info = component_info(component)
+    ref, top = float(info["reference_severity"]), float(info["max_severity"])
+    return tuple(sorted({round(min(f * ref, top), 9) for f in SIZE_FRACTIONS}))
 
 
 def default_path() -> Path:
@@ -108,14 +130,18 @@ def build(max_time: float = 400.0, tol: float = 1e-8, verbose: bool = True) -> d
 
     comps = components()
     # engines: per set and load, one healthy + every component at every size fraction
-    rows: list[tuple[str, float, str | None, float]] = []
-    for mset, loads in LOADS.items():
-        for load in loads:
-            rows.append((mset, load, None, 0.0))
-            for comp in comps:
-                for frac in SIZE_FRACTIONS:
-                    rows.append((mset, load, comp, frac))
-    pts = [OperatingPoint("diesel" if m == "diesel" else "gas", load) for m, load, _, _ in rows]
+    ca, cb = CONDITIONS
+    corners = [(a, b) for a in CONDITIONS[ca] for b in CONDITIONS[cb]]
+    rows: list[tuple[str, float, str | None, float, int]] = []
+    for ic in range(len(corners)):
+        for mset, loads in LOADS.items():
+            for load in loads:
+                rows.append((mset, load, None, 0.0, ic))
+                for comp in comps:
+                    for sev in severities(comp):
+                        rows.append((mset, load, comp, sev, ic))
+    pts = [OperatingPoint("diesel" if m == "diesel" else "gas", load, **{ca: corners[ic][0], cb: corners[ic][1]})
+           for m, load, _, _, ic in rows]
     t0 = time.perf_counter()
     tw = EngineTwin(pts)
     warm_start(tw)
@@ -131,9 +157,8 @@ def build(max_time: float = 400.0, tol: float = 1e-8, verbose: bool = True) -> d
     sev, cyl, specs = [], [], []
     for comp in comps:
         info = component_info(comp)
-        ref = float(info["reference_severity"])
         n_cyl = float(info.get("reference_cylinders", 1))
-        s = np.array([ref * frac if c == comp else 0.0 for _, _, c, frac in rows])
+        s = np.array([sev if c == comp else 0.0 for _, _, c, sev, _ in rows])
         specs.append((comp, s, n_cyl))
     tw.plant.health = plant_health(specs)
     ok_d = _settle(tw, hook, max_time, tol)
@@ -144,57 +169,68 @@ def build(max_time: float = 400.0, tol: float = 1e-8, verbose: bool = True) -> d
 
     doc = {"schema": SCHEMA, "generated_by": GENERATED_BY, "twin_data_hash": data_hash(),
            "parameters": list(MONITORED), "modes": {}}
-    index = {(m, load, c, f): i for i, (m, load, c, f) in enumerate(rows)}
-    healthy_ref = {}
+    index = {row: i for i, row in enumerate(rows)}
     for mset, loads in LOADS.items():
         hyps = {}
         for comp in comps:
             info = component_info(comp)
             ref = float(info["reference_severity"])
-            by_size = []
-            for frac in SIZE_FRACTIONS:
-                per_load = []
-                for load in loads:
-                    h = values[:, index[(mset, load, None, 0.0)]]
-                    d = values[:, index[(mset, load, comp, frac)]]
-                    per_load.append([round(float(v), 7) for v in _rd(d, h)])
-                by_size.append(per_load)
+            sizes = severities(comp)
+            by_cond = []  # (corner a, corner b, size, load, param)
+            for ia in range(len(CONDITIONS[ca])):
+                row_b = []
+                for ib in range(len(CONDITIONS[cb])):
+                    ic = ia * len(CONDITIONS[cb]) + ib
+                    by_size = []
+                    for sev in sizes:
+                        per_load = []
+                        for load in loads:
+                            h = values[:, index[(mset, load, None, 0.0, ic)]]
+                            d = values[:, index[(mset, load, comp, sev, ic)]]
+                            per_load.append([round(float(v), 7) for v in _rd(d, h)])
+                        by_size.append(per_load)
+                    row_b.append(by_size)
+                by_cond.append(row_b)
+            by_size = by_cond[0][0]
+            i_ref = int(np.argmin([abs(z - ref) for z in sizes]))
             hyp = {"kind": "degradation", "target": comp, "size": ref, "advice": info["advice"],
-                   "severity_meaning": info["severity_meaning"], "rd": by_size[-1],
-                   "sizes": [round(ref * f, 9) for f in SIZE_FRACTIONS], "rd_by_size": by_size}
+                   "severity_meaning": info["severity_meaning"], "rd": by_size[i_ref],
+                   "sizes": list(sizes), "rd_by_size": by_size, "rd_by_condition": by_cond}
             if comp in CYLINDER_COMPONENTS:
                 hyp["cylinders"] = int(info.get("reference_cylinders", 1))
             hyps[comp] = hyp
-        converged = all(bool(ok_d[index[(mset, load, c, f)]]) and bool(ok_h[index[(mset, load, c, f)]])
-                        for load in loads for c in (None, *comps) for f in ((0.0,) if c is None else SIZE_FRACTIONS))
-        doc["modes"][mset] = {"loads": list(loads), "converged": converged, "hypotheses": hyps}
-        healthy_ref[mset] = {load: values[:, index[(mset, load, None, 0.0)]] for load in loads}
+        converged = all(bool(ok_d[i]) and bool(ok_h[i]) for i, row in enumerate(rows) if row[0] == mset)
+        doc["modes"][mset] = {"loads": list(loads), "conditions": {k: list(v) for k, v in CONDITIONS.items()},
+                              "converged": converged, "hypotheses": hyps}
     if verbose:
         print(linearity_report(doc))
     return doc
 
 
 def linearity(doc: dict) -> dict[str, dict[str, tuple[float, float, str, float]]]:
-    """Per set and component: how far the signature is from linear in the severity.
+    """Per set and component: how far the response at the largest severity is from linear.
 
-    Returns ``(max |rd(size) - 2 rd(size/2)|, max |rd(size)|, parameter, load)`` over loads
-    and parameters, with the parameter and load [% MCR] where the deviation is largest.
+    Returns ``(max |rd(s_max) - (s_max / s_ref) rd(s_ref)|, max |rd(s_max)|, parameter, load)``
+    over loads and parameters, with the parameter and load [% MCR] where the deviation is
+    largest: what scaling the reference signature alone would get wrong.
     """
     params = doc["parameters"]
     out: dict[str, dict[str, tuple[float, float, str, float]]] = {}
     for mset, m in doc["modes"].items():
         out[mset] = {}
         for comp, h in m["hypotheses"].items():
-            half, full = np.array(h["rd_by_size"][0]), np.array(h["rd_by_size"][-1])
-            dev = np.abs(full - 2.0 * half)
+            sizes = [float(z) for z in h["sizes"]]
+            i_ref = int(np.argmin([abs(z - float(h["size"])) for z in sizes]))
+            ref, top = np.array(h["rd_by_size"][i_ref]), np.array(h["rd_by_size"][-1])
+            dev = np.abs(top - (sizes[-1] / sizes[i_ref]) * ref)
             i_load, i_par = np.unravel_index(int(np.argmax(dev)), dev.shape)
-            out[mset][comp] = (float(dev.max()), float(np.max(np.abs(full))), params[i_par], float(m["loads"][i_load]))
+            out[mset][comp] = (float(dev.max()), float(np.max(np.abs(top))), params[i_par], float(m["loads"][i_load]))
     return out
 
 
 def linearity_report(doc: dict) -> str:
     """Console table of :func:`linearity`."""
-    lines = ["linearity: max |rd(s) - 2 rd(s/2)| / max |rd(s)| per set and component (where it is largest)"]
+    lines = ["linearity: max |rd(s_max) - (s_max/s_ref) rd(s_ref)| / max |rd(s_max)| per set and component"]
     for mset, comps in linearity(doc).items():
         lines.append(f"  {mset}:")
         for c, (dev, big, par, load) in comps.items():
