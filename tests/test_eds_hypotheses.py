@@ -157,3 +157,63 @@ def test_signatures_have_the_physics_of_the_loops():
     rd = np.asarray(doc["modes"]["gas_ewg_imposed"]["hypotheses"]["charge_air_pressure"]["rd"])
     assert np.allclose(rd[:, p["charge_air_pressure"]], 0.01, atol=1e-4)
     assert not math.isnan(doc["linearity"]["gas:engine_speed"])
+
+
+def _with_degradation(n=6):
+    """The sensors of :func:`_hyps` and one degradation moving parameters 0, 2 and 4 (non-linear)."""
+    sizes = np.array([0.0, 0.05, 0.1, 1.0])
+    v = np.zeros(n)
+    v[0], v[2], v[4] = 0.4, -0.3, 0.2
+    curve = np.array([0.0 * v, 0.05 * v, 0.12 * v, 1.5 * v])
+    return _hyps(n) + [("comp", "degradation", ("comp",), sizes, curve)], curve[2]
+
+
+def test_a_sensor_fault_during_a_degradation_is_fitted_beside_it():
+    cfg = _cfg()
+    n = 6
+    chol = np.eye(n) * 0.002
+    hyps, deg_at_01 = _with_degradation(n)
+    rng = np.random.default_rng(5)
+    r = deg_at_01 + rng.normal(size=n) * 0.002
+    r[3] += 0.04  # sensor 3 reads 4 % high while the component is degraded by 0.1
+    dec = decide(r, chol, hyps, cfg.priors, cfg)
+    assert dec.isolated and dec.best.targets == ("s3",) and dec.best.kind == "sensor"
+    assert dec.best.theta[0] == pytest.approx(0.04, abs=0.006)
+    assert dec.background is not None and dec.background.targets == ("comp",)
+    assert dec.background.theta[0] == pytest.approx(0.1, abs=0.01)
+
+
+@given(st.floats(0.03, 0.5), st.integers(0, 10_000))
+@settings(max_examples=30, deadline=None)
+def test_a_degradation_alone_never_gets_a_sensor_beside_it(theta, seed):
+    """A degradation on its own (within its signature's error) is never split into degradation + a
+    sensor fault: a CF on a healthy sensor is worse than none."""
+    cfg = _cfg()
+    n = 6
+    chol = np.eye(n) * 0.002
+    hyps, _ = _with_degradation(n)
+    rng = np.random.default_rng(seed)
+    sizes, curve = hyps[-1][3], hyps[-1][4]
+    i = int(np.clip(np.searchsorted(sizes, theta) - 1, 0, sizes.size - 2))
+    w = (theta - sizes[i]) / (sizes[i + 1] - sizes[i])
+    # the true response off the signature by up to half the signature error on each parameter
+    mis = 1.0 + 0.5 * cfg.signature_error * rng.uniform(-1.0, 1.0, size=n)
+    r = ((1 - w) * curve[i] + w * curve[i + 1]) * mis + rng.normal(size=n) * 0.002
+    dec = decide(r, chol, hyps, cfg.priors, cfg)
+    assert dec.background is None
+    assert dec.best.kind == "degradation"
+
+
+def test_health_tracker_trend():
+    from dftwin.eds.health import HealthTracker
+
+    h = HealthTracker(interval=5.0)
+    for k in range(40):
+        t = 10.0 + k * 2.5
+        h.observe(t, "turbine", 0.001 * (t - 10.0), 0.001)
+    h.alarmed(80.0, "turbine")
+    s = h.summary()["turbine"]
+    assert s["trend_per_s"] == pytest.approx(0.001, rel=0.05)
+    assert s["severity"] == pytest.approx(0.0975) and s["health"] == pytest.approx(1 - 0.0975)
+    assert s["alarmed_at"] == 80.0 and s["first_seen"] == 10.0
+    assert len(s["history"]) == 20  # one point per 5 s interval

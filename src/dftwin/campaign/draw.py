@@ -108,42 +108,33 @@ TABLE2: dict[str, tuple[float, float]] = {
 #: Cold engine room outside Table 2 [K] (winter, ambient and coolant; the DD model extrapolates).
 COLD_OUTSIDE_TABLE2 = 278.15
 
-#: Fallback severity ranges [fraction of the healthy figure lost] per component, (low, high), used
-#: only when the twin's degradation data (``data/degradations.toml``) cannot be read. Estimates of
-#: moderate to severe in-service degradation (compressor and turbine after Kurz & Brun, J. Eng. Gas
-#: Turbines Power 123 (2001), and Diakunchak, ibid. 114 (1992)).
-DEGRADATION_SEVERITY: dict[str, tuple[float, float]] = {
-    "compressor": (0.02, 0.08),
-    "turbine": (0.015, 0.05),
-    "turbine_nozzle": (0.03, 0.10),
-    "charge_air_cooler": (0.15, 0.50),
-    "air_filter": (0.01, 0.04),
-    "injectors": (0.15, 0.60),
-    "exhaust_valves": (0.10, 0.40),
-}
+def _campaign_ranges() -> dict[str, tuple[float, float]]:
+    """``campaign_range`` of every component of data/degradations.toml (empty without the data)."""
+    try:
+        from ..faults.degradation import component_info, components
+    except ImportError:  # pragma: no cover - a dftwin without degradations
+        return {}
+    out = {}
+    for comp in components():
+        lo, hi = (float(x) for x in component_info(comp)["campaign_range"])
+        out[comp] = (lo, hi)
+    return out
 
-#: Severities are drawn uniformly from these multiples of the component's reference severity
-#: (``reference_severity`` of data/degradations.toml: a typical "worth maintenance" level inside
-#: the literature range), capped at its ``max_severity``: from barely visible to twice typical.
-SEVERITY_SPAN = (0.5, 2.0)
+
+#: Severity range the campaign draws per component [fraction of the healthy figure lost], (low,
+#: high): ``campaign_range`` of data/degradations.toml (the one source; its comments give the
+#: literature and say which ends are estimates), from barely visible to severe in-service
+#: degradation (compressor and turbine after Kurz & Brun, J. Eng. Gas Turbines Power 123 (2001),
+#: and Diakunchak, ibid. 114 (1992)).
+DEGRADATION_SEVERITY: dict[str, tuple[float, float]] = _campaign_ranges()
 
 #: Cylinders affected by a per-cylinder degradation (injectors, exhaust valves), with their odds.
 CYLINDER_ODDS = {1: 0.6, 2: 0.3, 3: 0.1}
 
 
 def severity_range(component: str) -> tuple[float, float]:
-    """Severity range drawn for ``component`` [fraction]: :data:`SEVERITY_SPAN` x its reference severity.
-
-    Falls back to :data:`DEGRADATION_SEVERITY` when the twin has no degradation data.
-    """
-    try:
-        from ..faults.degradation import component_info
-
-        info = component_info(component)
-        ref, top = float(info["reference_severity"]), float(info["max_severity"])
-    except Exception:  # noqa: BLE001 - a dftwin without degradation data, or a component it lacks
-        return DEGRADATION_SEVERITY[component]
-    return (round(SEVERITY_SPAN[0] * ref, 6), round(min(SEVERITY_SPAN[1] * ref, top), 6))
+    """Severity range drawn for ``component`` [fraction]: its ``campaign_range`` (data/degradations.toml)."""
+    return DEGRADATION_SEVERITY[component]
 
 
 def _cylinder_components() -> tuple[str, ...]:

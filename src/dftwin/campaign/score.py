@@ -85,6 +85,7 @@ def score_family(rows: list[dict]) -> dict[str, Any]:
         "mechanical_runs": len(mech_only),
         "mechanical_classified_pct": _pct(sum(1 for r in mech_only if r.get("mechanical_detected")), len(mech_only)),
         "component_ok_pct": _pct(sum(1 for r in mech_only if r.get("component_ok")), len(mech_only)),
+        **_degradation_figures(mech_rows),
         "overspeed": sum(1 for r in rows if r.get("overspeed")),
         "overspeed_sensor_fault": sum(1 for r in sensor_faults if r.get("overspeed")),
         "stopped": sum(1 for r in rows if r.get("stopped")),
@@ -93,6 +94,30 @@ def score_family(rows: list[dict]) -> dict[str, Any]:
         "tit_max_K": _stats(r.get("tit_max_K") for r in rows)["max"],
         "pmax_max_bar": _stats(r.get("pmax_max_bar") for r in rows)["max"],
         "wall_per_run_s": _stats(r.get("wall_s") for r in rows),
+    }
+
+
+def _degradation_figures(rows: list[dict]) -> dict[str, Any]:
+    """Figures of the runs with a degraded component (issue 9's bar; keys: docs/campaign.md).
+
+    ``degradation_runs``: runs with a degradation; ``degradation_component_ok_pct``: of the
+    degradation-alone runs, classified mechanical with the right component;
+    ``degradation_wrong_cf_runs``: runs with a CF on a sensor that is not faulty (every CF of a
+    degradation-alone run); ``degradation_sensor_runs`` and ``degradation_sensor_isolated_pct``:
+    runs with a sensor fault during the degradation and the share with that sensor isolated;
+    ``degradation_sensor_component_pct``: of those, the degradation also named mechanical with
+    the right component.
+    """
+    alone = [r for r in rows if r.get("truth") == "mechanical"]
+    with_sensor = [r for r in rows if r.get("truth") == "sensor"]
+    return {
+        "degradation_runs": len(rows),
+        "degradation_component_ok_pct": _pct(sum(1 for r in alone if r.get("component_ok")), len(alone)),
+        "degradation_wrong_cf_runs": sum(1 for r in rows if (r.get("n_wrong_corrections") or 0) > 0),
+        "degradation_sensor_runs": len(with_sensor),
+        "degradation_sensor_isolated_pct": _pct(sum(1 for r in with_sensor if r.get("isolated_ok")), len(with_sensor)),
+        "degradation_sensor_component_pct": _pct(sum(1 for r in with_sensor if r.get("component_ok")),
+                                                 len(with_sensor)),
     }
 
 
@@ -216,6 +241,12 @@ def format_score(sc: dict[str, Any], legend: bool = True) -> str:
              f"{a['healthy_false']['false_unexplained']}, CF {a['healthy_false']['false_correction']}, EWG imposed "
              f"{a['healthy_false']['false_ewg_imposed']}, AMS alarm {a['healthy_false']['false_alarm']} "
              f"(of {a['healthy_runs']})"]
+    if a["degradation_runs"]:
+        extra.append(f"degradations ({a['degradation_runs']} runs): right component "
+                     f"{_p(a['degradation_component_ok_pct'])} % of {a['mechanical_runs']} alone; wrong CFs in "
+                     f"{a['degradation_wrong_cf_runs']} runs; sensor fault isolated "
+                     f"{_p(a['degradation_sensor_isolated_pct'])} % of {a['degradation_sensor_runs']} during a "
+                     f"degradation (component named {_p(a['degradation_sensor_component_pct'])} %)")
     lines += extra
     if legend:
         lines += list(LEGEND)

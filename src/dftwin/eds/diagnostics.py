@@ -42,6 +42,7 @@ from .failures import (
     SensorFailureDetector,
 )
 from .hypotheses import decide, load_hypothesis_config
+from .health import HealthTracker
 from .isolation import is_mechanical
 from .monitoring import ZONE_NAMES, RingBuffer
 from .signatures import load_shipped
@@ -195,6 +196,7 @@ class EngineDiagnostics:
         self._candidates = {m: {e.sensor for e in self.knowledge.for_mode(m)} | {"engine_speed"} for m in MODE_NAMES}
         self._band_cache: tuple | None = None
         self._cond_last: Mapping | None = None
+        self.health = HealthTracker()  #: estimated health index per component (eds/health.py)
         self._det_since: float | None = None
         self._winner: str | None = None
         self._winner_since = -math.inf
@@ -622,6 +624,9 @@ class EngineDiagnostics:
         if self._det_since is None:
             self._det_since = t
         best = dec.best
+        for f in (best, getattr(dec, "background", None)):  # the estimated health index (eds/health.py)
+            if f is not None and f.kind == "degradation" and f.theta and dec.consistent:
+                self.health.observe(t, f.targets[0], float(f.theta[0]), float(f.sigma[0]))
         if (best is not None and best.kind in ("sensor", "sensors") and best.theta
                 and max(abs(x) for x in best.theta) < hc.min_size):
             # statistically significant but inside the paper's normal band (the 'sensor error region'
@@ -731,6 +736,7 @@ class EngineDiagnostics:
         ep.mechanical = True
         comp = best.targets[0]
         sev = float(best.theta[0])
+        self.health.alarmed(t, comp)
         advice = self.knowledge.component_advice(comp)
         self.detections.append({"time": t, "signal": "engine", "classification": "mechanical_failure",
                                 "deviation": sev, "component": comp, "severity": sev,

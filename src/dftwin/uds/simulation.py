@@ -678,6 +678,9 @@ class UnifiedDigitalSystem:
             d["messages"] = list(self.eds.messages)
             d["final_reference"] = {k: float(v) for k, v in self.eds.reference.items() if k in MONITORED}
             d["correction_factors"] = dict(self.eds.correction_factors)
+            if getattr(self.eds, "health", None) is not None:
+                # the EDS's estimated health index per component (dftwin.eds.health): a trend before an alarm
+                d["degradations_estimated"] = self.eds.health.summary()
             d["imposed"] = list(self.imposed_log)
         return d
 
