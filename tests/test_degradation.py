@@ -239,7 +239,13 @@ def test_shipped_signature_file(degraded_batch):
             assert h["kind"] == "degradation" and h["target"] == comp
             assert h["size"] == component_info(comp)["reference_severity"] and h["advice"]
             assert np.shape(h["rd"]) == (len(loads), len(MONITORED))
-            assert h["rd"] == h["rd_by_size"][-1]
+            assert h["sizes"] == list(bds.severities(comp)) and h["size"] in h["sizes"]
+            assert h["rd"] == h["rd_by_size"][h["sizes"].index(h["size"])]
+            # the Table 2 corners: the nominal corner is rd_by_size, each corner has every size and load
+            assert list(m["conditions"]) == list(bds.CONDITIONS)
+            cond = np.asarray(h["rd_by_condition"])
+            assert cond.shape == tuple(len(v) for v in bds.CONDITIONS.values()) + np.shape(h["rd_by_size"])
+            assert np.array_equal(cond[0, 0], np.asarray(h["rd_by_size"]))
     # the file agrees with the twin today (75 % load, the tested directions)
     for mode, comp, name, sign in EXPECTED:
         h = doc["modes"][mode]["hypotheses"][comp]
@@ -253,9 +259,42 @@ def test_linearity_report_from_file():
     assert set(lin) == set(bds.LOADS)
     for comps in lin.values():
         for dev, big, par, load in comps.values():
-            assert np.isfinite(dev) and big > 0.0 and par in MONITORED and load in (10.0, 25.0, 50.0, 75.0, 100.0)
+            assert np.isfinite(dev) and big > 0.0 and par in MONITORED and load in bds.LOADS["diesel"]
     assert "linearity" in bds.linearity_report(doc)
 
 
 def test_plant_health_default_is_neutral():
     assert all(v == 1.0 for v in asdict(PlantHealth()).values())
+
+
+def test_signature_severity_grid_spans_the_literature_range():
+    """The signatures reach the severities the campaign draws (no long linear extrapolation)."""
+    for comp in components():
+        info = component_info(comp)
+        sev = bds.severities(comp)
+        assert sev == tuple(sorted(set(sev))) and sev[0] > 0.0 and sev[-1] <= info["max_severity"]
+        lo, hi = info["campaign_range"]
+        assert 0.0 < lo < hi <= info["max_severity"]
+        assert sev[-1] >= 0.75 * hi or sev[-1] == info["max_severity"], comp
+
+
+def test_signatures_follow_the_boundary_conditions():
+    """At the hot corner of Table 2 the charge air temperature responds differently to cooler fouling
+    than at the nominal corner, and the EDS's interpolation returns each corner exactly."""
+    from dftwin.eds.signatures import load_signature_doc, read_signatures
+
+    sets = load_signature_doc(read_signatures("degradation"), list(MONITORED), "degradation.json")
+    ss = sets["diesel"]
+    i = ss.names.index("charge_air_cooler")
+    k = MONITORED.index("charge_air_temperature")
+    names = list(bds.CONDITIONS)
+    nominal = {names[0]: bds.CONDITIONS[names[0]][0], names[1]: bds.CONDITIONS[names[1]][0]}
+    hot = {names[0]: bds.CONDITIONS[names[0]][-1], names[1]: bds.CONDITIONS[names[1]][-1]}
+    rd_nom = ss.at(75.0, nominal)[i][1]
+    assert np.allclose(rd_nom, ss.at(75.0)[i][1])
+    rd_hot = ss.at(75.0, hot)[i][1]
+    assert not np.allclose(rd_nom[:, k], rd_hot[:, k], rtol=0.05)
+    corners = [ss.at(75.0, {names[0]: a, names[1]: b})[i][1] for a in bds.CONDITIONS[names[0]]
+               for b in bds.CONDITIONS[names[1]]]
+    mid = {n: 0.5 * (nominal[n] + hot[n]) for n in names}
+    assert np.allclose(ss.at(75.0, mid)[i][1], np.mean(corners, axis=0))  # bilinear: the centre is the mean
