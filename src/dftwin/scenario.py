@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import OperatingPointError, ScenarioError
-from .faults.degradation import CYLINDER_COMPONENTS, N_CYLINDERS, DegradationSpec, component_info, components
+from .faults.degradation import CYLINDER_COMPONENTS, DegradationSpec, component_info, components, engine_cylinders
 from .faults.spec import FaultSpec, LoadStep
 from .operating_point import OperatingPoint
 from .signals import ACTUATOR_FAULT_KINDS, ACTUATORS, SENSOR_FAULT_KINDS, SENSORS, SIGNALS
@@ -669,10 +669,12 @@ def _degradation(c: _Checker, item: Any, path: str, duration: float) -> Degradat
         if comp not in CYLINDER_COMPONENTS:
             raise c.fail(f"{path}.cylinders",
                          f'"{comp}" degrades as a whole; allowed: omit cylinders (only for {", ".join(CYLINDER_COMPONENTS)})')
+        n_cyl = engine_cylinders()  # of the engine in force (dftwin.engines)
         if isinstance(cyl, bool) or not isinstance(cyl, int):
-            raise c.fail(f"{path}.cylinders", f"{_show(cyl)} is not an integer; allowed: an integer >= 1 and <= {N_CYLINDERS}")
-        if not 1 <= cyl <= N_CYLINDERS:
-            raise c.fail(f"{path}.cylinders", f"{cyl} is out of range; allowed: an integer >= 1 and <= {N_CYLINDERS}")
+            raise c.fail(f"{path}.cylinders", f"{_show(cyl)} is not an integer; allowed: an integer >= 1 and <= {n_cyl}")
+        if not 1 <= cyl <= n_cyl:
+            raise c.fail(f"{path}.cylinders", f"{cyl} is out of range; allowed: an integer >= 1 and <= {n_cyl} "
+                                              "(the cylinders of the engine)")
         cylinders = int(cyl)
     time_factor = 1.0
     if g.get("time_factor") is not None:

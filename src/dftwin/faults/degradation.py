@@ -36,8 +36,22 @@ import numpy as np
 
 from ..engine.plant import PlantHealth
 
-#: Cylinders of the engine the cylinder-group components refer to (9L50DF).
+#: Cylinders of the default engine (9L50DF); a group of cylinders is a share of the cylinders of
+#: the engine in force (:func:`engine_cylinders`).
 N_CYLINDERS = 9
+_CYLINDERS: dict[str, int] = {}
+
+
+def engine_cylinders() -> int:
+    """Cylinders of the engine in force (:func:`dftwin.engines.active`, its engine data file) [-]."""
+    import tomllib
+
+    from ..engines import active
+
+    f = active().spec
+    if str(f) not in _CYLINDERS:
+        _CYLINDERS[str(f)] = int(tomllib.loads(f.read_text(encoding="utf-8"))["engine"]["cylinders"])
+    return _CYLINDERS[str(f)]
 
 #: Components whose degradation may hit a group of cylinders only.
 CYLINDER_COMPONENTS: tuple[str, ...] = ("injectors", "exhaust_valves")
@@ -126,7 +140,7 @@ def _factor_updates(component: str, severity, cylinders) -> dict[str, Any]:
     if component == "air_filter":
         # Darcy flow through the filter medium: pressure loss ~ 1 / permeability
         return {"filter_resistance": 1.0 / (1.0 - c["permeability_loss_per_severity"] * severity)}
-    share = cylinders / N_CYLINDERS
+    share = cylinders / engine_cylinders()
     if component == "injectors":
         return {"combustion": 1.0 - c["combustion_loss_per_severity"] * severity * share}
     if component == "exhaust_valves":

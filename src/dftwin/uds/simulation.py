@@ -195,6 +195,7 @@ class UnifiedDigitalSystem:
 
     def _build(self, scenario, model, eds_options, dt, eds_period, cf_ramp) -> None:
         eng = self.engine
+        _check_cylinders(scenario)
         self.scenario = scenario
         self.dt = dt
         op = scenario.operating_point
@@ -732,6 +733,18 @@ class UnifiedDigitalSystem:
             d["correction_factors"] = dict(self.eds.correction_factors)
             d["imposed"] = list(self.imposed_log)
         return d
+
+
+def _check_cylinders(scenario: Scenario) -> None:
+    """A degradation of more cylinders than the engine has (a scenario written for a larger engine)."""
+    from ..errors import ScenarioError
+    from ..faults.degradation import engine_cylinders
+
+    n = engine_cylinders()
+    for i, g in enumerate(scenario.degradations):
+        if g.cylinders > n:
+            raise ScenarioError(f"{scenario.source or scenario.name}: degradations[{i}].cylinders: {g.cylinders} is out of "
+                                f"range for this engine; allowed: an integer >= 1 and <= {n} (the cylinders of the engine)")
 
 
 def run_scenario(scenario: Scenario, out_dir: str | Path | None = None, *, force: bool = False, model=None,
