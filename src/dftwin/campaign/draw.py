@@ -95,6 +95,33 @@ TYPICAL: dict[str, float] = {
     "brake_power": 8775.0, "gas_manifold_pressure": 4.5,
 }
 
+_TYPICAL_BY_ENGINE: dict[str, dict[str, float]] = {}
+
+
+def typical_readings() -> dict[str, float]:
+    """:data:`TYPICAL` for the engine in force (:func:`dftwin.engines.active`) [signal units].
+
+    :data:`TYPICAL` holds the default engine's readings; for another engine the brake power and the
+    air flow scale with its rated power, the turbocharger speed with its turbocharger design speed
+    (both from the engine data files), the intensive readings stay.
+    """
+    from ..engine.spec import EngineSpec
+    from ..engines import DEFAULT, active, is_default, resolve
+
+    eng = active()
+    if is_default(eng):
+        return TYPICAL
+    key = str(eng.spec)
+    if key not in _TYPICAL_BY_ENGINE:
+        this, base = EngineSpec.load(eng.spec), EngineSpec.load(resolve(DEFAULT).spec)
+        power = this["engine"]["rated_power"] / base["engine"]["rated_power"]
+        tc = this["turbocharger"]["design_speed"] / base["turbocharger"]["design_speed"]
+        _TYPICAL_BY_ENGINE[key] = {**TYPICAL, "brake_power": TYPICAL["brake_power"] * power,
+                                   "charge_air_mass_flow": TYPICAL["charge_air_mass_flow"] * power,
+                                   "turbocharger_speed": TYPICAL["turbocharger_speed"] * tc}
+    return _TYPICAL_BY_ENGINE[key]
+
+
 #: Rough actuator positions [%, ms] standing in for the settled ones when a case is only validated.
 _POSITION_STAND_IN = {"diesel_rack_position": 60.0, "gas_injection_duration": 20.0, "gvu_valve_position": 50.0,
                       "waste_gate_opening": 30.0}
@@ -305,7 +332,7 @@ class CampaignCase:
             needed when :meth:`needs_nominal`; default :data:`TYPICAL` (a rough
             stand-in, for validation only).
         """
-        nom = {**TYPICAL, **_POSITION_STAND_IN} if nominal is None else nominal
+        nom = {**typical_readings(), **_POSITION_STAND_IN} if nominal is None else nominal
         d: dict[str, Any] = {
             "name": self.id,
             "description": f"campaign {self.family}: {self.desc}"[:500],
@@ -365,7 +392,7 @@ def resolve_faults(case: CampaignCase, nominal: dict[str, float]) -> list[dict]:
     for sig, frac in NOISE_FRACTION.items():
         if case.mode == "diesel" and sig == "gas_manifold_pressure":
             continue
-        nz = {"signal": sig, "kind": "noise", "value": round(frac * TYPICAL[sig], 6), "start": 0.0}
+        nz = {"signal": sig, "kind": "noise", "value": round(frac * typical_readings()[sig], 6), "start": 0.0}
         fs = faulted.pop(sig, [])
         if any(g["kind"] in ("stuck", "out_of_range") for g in fs) and not case.noise_after_stuck:
             final += [nz] + fs
