@@ -190,17 +190,39 @@ def test_u2_over_opcua_closed_loop_gives_the_in_process_corrections(tmp_path):
     sc = case_scenario("U-2")
     ref = run_scenario(sc, model=model, show_progress=False).summary
 
+    async def read_verdicts(purl, mon):
+        """A second client reads the monitor's verdict nodes once both corrections are in force."""
+        while len(mon.eds.corrections) < 2:
+            await asyncio.sleep(0.2)
+        await asyncio.sleep(0.5)
+        async with Client(purl, timeout=5) as c:
+            idx = await c.get_namespace_index("urn:dftwin:monitor")
+            got = {}
+            for s in ("engine_speed", "charge_air_pressure", "turbocharger_speed"):
+                got[s] = tuple([await c.get_node(_nid(f"Monitor.{g}.{s}", idx)).read_value()
+                                for g in ("Verdicts", "CorrectionFactors", "Health")])
+            return got
+
     async def go():
-        port = _free_port()
-        srv, task = await _start(port, tf=4.0, case="U-2")
+        port, pport = _free_port(), _free_port()
+        purl = f"opc.tcp://127.0.0.1:{pport}"
         mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), model, tmp_path, closed_loop=True, user="operator",
                       password=USERS["operator"], action_interval=sc.uds_action_interval, duration=sc.duration,
-                      max_wall=120.0, publishing_interval=0.02)
-        s = await mon.run()
+                      max_wall=120.0, publishing_interval=0.02, publish={"url": purl}, reconnect_delay=0.2)
+        mtask = asyncio.create_task(mon.run())
+        await asyncio.wait_for(mon.publisher.ready.wait(), 30)  # the monitor's own server first (one process here)
+        srv, task = await _start(port, tf=2.0, case="U-2")  # engine, monitor and its server share one process here
+        reader = asyncio.create_task(read_verdicts(purl, mon))
+        s = await mtask
         await _stop(srv, task)
-        return s
+        return s, await asyncio.wait_for(reader, 5)
 
-    s = asyncio.run(go())
+    s, verdicts = asyncio.run(go())
+    # what the second client read on the monitor's own server: the corrected sensors need recalibrating
+    assert verdicts["engine_speed"][0] == "sensor_abnormality" and verdicts["engine_speed"][2] == "maintenance_required"
+    assert verdicts["charge_air_pressure"][0] == "sensor_abnormality"
+    assert verdicts["charge_air_pressure"][2] == "maintenance_required"
+    assert verdicts["turbocharger_speed"] == ("none", 1.0, "normal")
     got = [(c["signal"], c["time"], c["factor"]) for c in s["corrections"]]
     want = [(c["signal"], c["time"], c["factor"]) for c in ref["corrections"]]
     assert [g[0] for g in got] == [w[0] for w in want] == ["engine_speed", "charge_air_pressure"]

@@ -1,7 +1,7 @@
 """Command-line entry points ``dftwin serve-engine`` and ``dftwin monitor``.
 
 ``register_cli(subparsers)`` adds both to the ``dftwin`` parser (src/dftwin/cli.py calls it).
-Passwords never go on the command line: ``DFTWIN_OPCUA_PASSWORD`` holds it.
+Passwords never go on the command line: ``DFTWIN_OPCUA_PASSWORD`` or ``--password-file`` holds it.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import os
 
 from ..errors import DftwinInputError
 
-PASSWORD_ENV = "DFTWIN_OPCUA_PASSWORD"
+from .security import PASSWORD_ENV, parse_client_security, parse_endpoints, read_password
 
 
 def _need_extra() -> None:
@@ -44,13 +44,25 @@ def _positive(v: str) -> float:
     return x
 
 
-def _password(user: str | None) -> str | None:
+def _password(user: str | None, password_file: str | None = None) -> str | None:
     if user is None:
+        if password_file is not None:
+            raise DftwinInputError("--password-file: goes with --user NAME")
         return None
-    pw = os.environ.get(PASSWORD_ENV)
-    if not pw:
-        raise DftwinInputError(f"--user {user}: set the password in the environment variable {PASSWORD_ENV}")
-    return pw
+    return read_password(f"--user {user}", password_file)
+
+
+def _files(opt: str, *paths) -> None:
+    for p in paths:
+        if p is not None and not os.path.isfile(p):
+            raise DftwinInputError(f"{opt} {p}: no such file")
+
+
+def _pair(a, b, opt_a: str, opt_b: str) -> None:
+    if (a is None) != (b is None):
+        raise DftwinInputError(f"{opt_a} and {opt_b} go together")
+    _files(opt_a, a)
+    _files(opt_b, b)
 
 
 def cmd_serve_engine(args) -> int:
@@ -69,11 +81,18 @@ def cmd_serve_engine(args) -> int:
             raise DftwinInputError(f"--case {args.case!r}: allowed U-1, U-2") from None
     if not 0.01 <= args.time_factor <= 100:
         raise DftwinInputError(f"--time-factor {args.time_factor:g}: allowed 0.01 .. 100")
-    users = {} if args.user is None else {args.user: _password(args.user)}
+    users = {} if args.user is None else {args.user: _password(args.user, args.password_file)}
+    kinds = parse_endpoints(args.security)
+    _pair(args.certificate, args.private_key, "--certificate", "--private-key")
+    for c in args.trust_certificate:
+        _files("--trust-certificate", c)
     opt = ServeOptions(host=args.host, port=args.port, time_factor=args.time_factor, duration=args.duration, users=users,
-                       modbus_port=args.modbus_port)
+                       modbus_port=args.modbus_port, security=kinds, trusted_certificates=tuple(args.trust_certificate),
+                       certificate=args.certificate, private_key=args.private_key)
+    writers = ([f"user {args.user}"] if args.user else []) + [f"{len(args.trust_certificate)} trusted certificate(s)"] * bool(
+        args.trust_certificate)
     print(f"dftwin serve-engine: {sc.name} on opc.tcp://{args.host}:{args.port} (time factor {args.time_factor:g}; "
-          f"writes {'by ' + args.user if args.user else 'disabled: read-only'})"
+          f"endpoints {' + '.join(kinds)}; writes {'by ' + ', '.join(writers) if writers else 'disabled: read-only'})"
           + (f"; Modbus TCP on {args.host}:{args.modbus_port}" if args.modbus_port else ""), flush=True)
     try:
         serve_engine(sc, opt)
@@ -92,8 +111,24 @@ def cmd_monitor(args) -> int:
     if not args.url.startswith("opc.tcp://"):
         raise DftwinInputError(f"server address {args.url!r}: must be opc.tcp://HOST:PORT")
     tags = load_tag_map(args.tags)
-    if args.closed_loop and args.user is None:
-        raise DftwinInputError("--closed-loop: the writes need --user (password in " + PASSWORD_ENV + ")")
+    security = parse_client_security(args.security)
+    _pair(args.certificate, args.private_key, "--certificate", "--private-key")
+    _pair(args.user_certificate, args.user_key, "--user-certificate", "--user-key")
+    _files("--server-certificate", args.server_certificate)
+    if args.user is not None and args.user_certificate is not None:
+        raise DftwinInputError("--user and --user-certificate: one identity at a time")
+    if security is None and args.certificate is not None:
+        raise DftwinInputError("--certificate: goes with --security Basic256Sha256,Sign|SignAndEncrypt")
+    if args.closed_loop and args.user is None and args.user_certificate is None and args.certificate is None:
+        raise DftwinInputError("--closed-loop: the writes need --user (password in " + PASSWORD_ENV + " or --password-file), "
+                               "--user-certificate, or a --certificate the server trusts")
+    password = _password(args.user, args.password_file)
+    publish = None
+    if args.publish is not None:
+        if not args.publish.startswith("opc.tcp://") or not args.publish.rpartition(":")[2].rstrip("/").isdigit():
+            raise DftwinInputError(f"--publish {args.publish!r}: must be opc.tcp://HOST:PORT")
+        _port(args.publish.rpartition(":")[2].rstrip("/"))
+        publish = {"url": args.publish, "security": parse_endpoints(args.publish_security)}
     if args.out is not None and os.path.isdir(args.out) and os.listdir(args.out) and not args.force:
         raise DftwinInputError(f"--out {args.out}: the directory is not empty (use --force)")
     web = None
@@ -106,8 +141,12 @@ def cmd_monitor(args) -> int:
     model = load_default_model()
     if web is not None:
         print(f"dftwin monitor: console on http://{web[0]}:{web[1]}/", flush=True)
-    s = monitor(args.url, tags, model, args.out, closed_loop=args.closed_loop, user=args.user, password=_password(args.user),
-                action_interval=args.action_interval, duration=args.duration, web=web)
+    if publish is not None:
+        print(f"dftwin monitor: verdicts published on {args.publish} (read-only)", flush=True)
+    sec = {"security": security, "certificate": args.certificate, "private_key": args.private_key,
+           "server_certificate": args.server_certificate, "user_certificate": args.user_certificate, "user_key": args.user_key}
+    s = monitor(args.url, tags, model, args.out, closed_loop=args.closed_loop, user=args.user, password=password,
+                action_interval=args.action_interval, duration=args.duration, web=web, security=sec, publish=publish)
     live = s["live"]
     print(f"dftwin monitor: {live['eds_cycles']} EDS cycles to engine time {live['engine_time_end']:.1f} s, "
           f"{len(s['detections'])} detections, {len(s['corrections'])} corrections, {len(live['writes'])} writes, "
@@ -128,7 +167,15 @@ def register_cli(sub) -> None:
     p.add_argument("--port", type=_port, default=4840, help="OPC UA port (default 4840)")
     p.add_argument("--time-factor", type=_positive, default=1.0, help="engine seconds per wall second (default 1)")
     p.add_argument("--duration", type=_positive, default=None, help="stop at this engine time [s] (default: run on)")
-    p.add_argument("--user", default=None, help="the user who may write (password in " + PASSWORD_ENV + ")")
+    p.add_argument("--user", default=None, help="the user who may write (password in " + PASSWORD_ENV + " or --password-file)")
+    p.add_argument("--password-file", default=None, help="file whose first line is the --user's password")
+    p.add_argument("--trust-certificate", action="append", default=[], metavar="FILE",
+                   help="a client certificate (DER/PEM) whose holder may write; repeatable")
+    p.add_argument("--security", default="all",
+                   help="endpoints offered: 'all' (default: None, Basic256Sha256,Sign, Basic256Sha256,SignAndEncrypt) or "
+                        "kinds joined by '+', e.g. 'Basic256Sha256,SignAndEncrypt'")
+    p.add_argument("--certificate", default=None, help="server certificate file (default: self-signed, made on first use)")
+    p.add_argument("--private-key", default=None, help="the server certificate's private key (PEM)")
     p.add_argument("--modbus-port", type=_port, default=None, help="also serve the readings as Modbus TCP registers")
     p.set_defaults(func=cmd_serve_engine)
 
@@ -138,7 +185,19 @@ def register_cli(sub) -> None:
     p.add_argument("url", help="opc.tcp://HOST:PORT")
     p.add_argument("--tags", default=None, help="tag map (default: the built-in map of a dftwin engine server)")
     p.add_argument("--closed-loop", action="store_true", help="write the correction factors and the EWG imposition (off by default)")
-    p.add_argument("--user", default=None, help="user for the writes (password in " + PASSWORD_ENV + ")")
+    p.add_argument("--user", default=None, help="user for the writes (password in " + PASSWORD_ENV + " or --password-file)")
+    p.add_argument("--password-file", default=None, help="file whose first line is the --user's password")
+    p.add_argument("--security", default=None, help="secure channel: Basic256Sha256,Sign or Basic256Sha256,SignAndEncrypt "
+                                                    "(default: plain channel)")
+    p.add_argument("--certificate", default=None, help="the monitor's application certificate (default: self-signed, made "
+                                                       "on first use)")
+    p.add_argument("--private-key", default=None, help="its private key (PEM)")
+    p.add_argument("--server-certificate", default=None, help="pin the server's certificate (default: taken from its endpoints)")
+    p.add_argument("--user-certificate", default=None, help="an X509 user identity instead of --user")
+    p.add_argument("--user-key", default=None, help="the --user-certificate's private key (PEM)")
+    p.add_argument("--publish", default=None, help="publish verdicts, references, zones, CFs and sensor health on this "
+                                                   "OPC UA server of the monitor's own, opc.tcp://HOST:PORT")
+    p.add_argument("--publish-security", default="all", help="endpoints of the --publish server (as serve-engine --security)")
     p.add_argument("--action-interval", type=_positive, default=None, help="EDS minimum time between actions [s]")
     p.add_argument("--duration", type=_positive, default=None, help="stop at this engine time [s]")
     p.add_argument("--out", default=None, help="directory for events.jsonl and summary.json")

@@ -133,6 +133,18 @@ class Monitor:
         self._pending_writes: list[tuple[str, float, str]] = []
         self._events_file = None
         self.connected = asyncio.Event()
+        self.publisher = None
+        if publish is not None:
+            from .publish import VerdictServer
+
+            self.publisher = VerdictServer(self, publish["url"], publish.get("security", ("None", "Basic256Sha256,Sign",
+                                                                                          "Basic256Sha256,SignAndEncrypt")),
+                                           publish.get("certificate"), publish.get("private_key"))
+        self.plant_writer = None
+        if tagmap.publish:
+            from .publish import PlantWriter
+
+            self.plant_writer = PlantWriter(tagmap.publish)
         self.console = None
         if web is not None:
             from .web import Console
@@ -328,6 +340,9 @@ class Monitor:
                     self.stale_periods += 1
                     self._note("data_stale", "warning", f"no heartbeat for {self.map.stale_timeout:g} s: data stale, "
                                                         "the EDS neither judges nor writes")
+                if fresh and self.plant_writer is not None and self.cycles:
+                    for nid, err in await self.plant_writer.write(self, client, ua, lambda n: _node_id(ua, n, idx)):
+                        self._note("publish_refused", "warning", f"verdict node {nid} not written: {err}", node=nid)
                 if self._lost:
                     raise ConnectionError("subscription lost")
                 if self._done():
@@ -353,6 +368,10 @@ class Monitor:
         reason = "completed"
         if self.console is not None:
             await self.console.start()
+        if self.publisher is not None:
+            # up before the plant connection (its standard address space takes a few seconds of CPU to build:
+            # done while the EDS is not yet judging)
+            await self.publisher.start()
         try:
             first = True
             while not self._stop.is_set() and not self._done():
@@ -376,6 +395,8 @@ class Monitor:
         finally:
             if self.console is not None:
                 await self.console.stop()
+            if self.publisher is not None:
+                await self.publisher.stop()
         wall = _time.monotonic() - self._wall0
         cpu = _time.process_time() - cpu0
         summary = self.summary(reason, wall, cpu)
@@ -400,6 +421,8 @@ class Monitor:
             "live": {
                 "closed_loop": self.closed_loop, "channel": self.channel, "eds_cycles": self.cycles, "engine_time_end": self.engine_time,
                 "stale_periods": self.stale_periods, "reconnects": self.reconnects, "writes": list(self.writes),
+                "published_on": self.publisher.url if self.publisher is not None else None,
+                "plant_verdict_writes": self.plant_writer.writes if self.plant_writer is not None else 0,
                 "wall_time_s": wall, "cpu_s": cpu, "cpu_fraction_of_one_core": cpu / wall if wall > 0 else None,
                 "latency_s": {"median": statistics.median(lat), "p95": lat[int(0.95 * (len(lat) - 1))], "max": lat[-1],
                               "n": len(lat), "what": "server publish (source timestamp of the engine-time node) to the end "

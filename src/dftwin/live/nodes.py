@@ -74,6 +74,12 @@ class TagMap:
         No heartbeat change for this long [s, wall clock]: the data are stale.
     load_exponent : float
         The EDS load exponent of this engine (1 generator set, 3 propeller law).
+    events, event_type : str or None
+        The event notifier node and its event type (browse name in the namespace).
+    publish : dict[str, str]
+        Writable plant nodes for the monitor's verdicts: key of ``[nodes]`` in
+        data/live/monitor_nodes.toml (``verdict``, ``health``, ``engine_verdict`` ...) -> node id
+        pattern (``{name}`` the signal).
     """
 
     name: str
@@ -90,6 +96,7 @@ class TagMap:
     load_exponent: float = 1.0
     events: str | None = None
     event_type: str | None = None
+    publish: dict[str, str] = field(default_factory=dict)
 
     def all_read_nodes(self) -> dict[str, str]:
         """Every node to subscribe to, by a key ``group:name``."""
@@ -155,11 +162,19 @@ def load_tag_map(path: str | Path | None = None) -> TagMap:
     lexp = float(raw.get("engine", {}).get("load_exponent", 1.0))
     if lexp not in (1.0, 3.0):
         raise DftwinInputError(f"{where}: [engine] load_exponent = {lexp!r}; allowed: 1 (generator set), 3 (propeller law)")
+    publish = dict(raw.get("publish", {}))
+    if publish:
+        from .publish import load_monitor_nodes
+
+        keys = set(load_monitor_nodes()["nodes"]) - {"heartbeat"}
+        bad = sorted(set(publish) - keys)
+        if bad:
+            raise DftwinInputError(f"{where}: [publish] {bad[0]!r} unknown; allowed: {', '.join(sorted(keys))}")
     return TagMap(
         name=str(head.get("name", Path(where).stem)), namespace=str(_need(head, "namespace", f"{where} [tagmap]", "namespace URI")),
         time=str(_need(clock, "time", f"{where} [clock]", "engine time node id")),
         heartbeat=str(clock.get("heartbeat", clock["time"])), readings=readings, conditions=conditions,
         health=dict(raw.get("health", {})), actuators=acts, correction_factor=cfs,
         ewg_imposed=writes.get("ewg_imposed"), stale_timeout=timeout, load_exponent=lexp,
-        events=clock.get("events"), event_type=clock.get("event_type"),
+        events=clock.get("events"), event_type=clock.get("event_type"), publish=publish,
     )
