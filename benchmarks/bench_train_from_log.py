@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="gas", choices=["gas", "diesel"])
     ap.add_argument("--restarts", type=int, default=4)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--keep", help="simulate into this directory and keep the run, log and model (reused when "
+                                   "it already holds a log)")
     a = ap.parse_args(argv)
     from dftwin.faults.spec import FaultSpec
     from dftwin.logs.train_from_log import train_from_log
@@ -45,12 +47,16 @@ def main(argv=None) -> int:
                   uds_enabled=False, faults=tuple(FaultSpec(s, "noise", v, 0.0) for s, v in noise.items()),
                   load_steps=tuple(LoadStep(a.plateau * i, float(ld)) for i, ld in enumerate(loads) if i), seed=a.seed)
     with tempfile.TemporaryDirectory() as td:
-        run = Path(td) / "run"
+        base = Path(a.keep) if a.keep else Path(td)
+        run = base / "run"
         t0 = time.perf_counter()
-        run_scenario(sc, run, show_progress=False)
+        if (run / "log.csv").is_file():
+            log = run / "log.csv"
+        else:
+            run_scenario(sc, run, show_progress=False)
+            log = write_log(run, "csv")
         t1 = time.perf_counter()
-        log = write_log(run, "csv")
-        cov = train_from_log(log, run / "tags.toml", Path(td) / "model", restarts=a.restarts, progress=False)
+        cov = train_from_log(log, run / "tags.toml", base / "model", restarts=a.restarts, progress=False, force=True)
         t2 = time.perf_counter()
     md = cov["modes"]["2" if a.mode == "gas" else "1"]
     print(f"{a.hours:g} h {a.mode}, {n} plateaus: simulated in {t1 - t0:.0f} s, trained in {t2 - t1:.0f} s; "

@@ -167,8 +167,10 @@ def test_train_needs_steady_windows(faulty_run, tmp_path):
     short.write_text("\n".join(p.read_text().splitlines()[:21]) + "\n")  # 20 s: less than a steady window
     with pytest.raises(NoSteadyWindowError, match="no steady window"):
         train_from_log(short, tmp_path / "log" / "tags.toml", tmp_path / "model2", restarts=1)
-    s = diagnose_log(short, tmp_path / "log" / "tags.toml", tmp_path / "diag", figures=False).summary
-    assert not s["judged"] and "nothing could be judged" in s["no_steady_window"] and not s["findings"]
+    # diagnosing it is refused before any work (nothing written), naming the file and the longest stretch
+    with pytest.raises(NoSteadyWindowError, match=r"short.csv: no steady window: the longest stretch .* is 1\d s.*needs 30 s"):
+        diagnose_log(short, tmp_path / "log" / "tags.toml", tmp_path / "diag", figures=False)
+    assert not (tmp_path / "diag").exists() or not any((tmp_path / "diag").iterdir())
 
 
 def test_cli_functions_through_argparse(faulty_run, model, tmp_path, monkeypatch, capsys):

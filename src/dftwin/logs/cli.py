@@ -12,7 +12,6 @@ Every bad input raises a :class:`~dftwin.errors.DftwinInputError` (one line, exi
 from __future__ import annotations
 
 import math
-import sys
 
 from ..errors import DftwinInputError
 
@@ -31,9 +30,7 @@ def cmd_diagnose(args) -> int:
             print(f"  {k} check {s['checks'][k]}")
     if s["not_logged"]:
         print(f"  not logged (not judged): {', '.join(s['not_logged'])}")
-    if s.get("no_steady_window"):
-        print(f"dftwin diagnose: warning: {args.log}: {s['no_steady_window']}", file=sys.stderr)
-    elif not s["findings"]:
+    if not s["findings"]:
         print("  no finding: every judged parameter within its normal band at steady state")
     for f in s["findings"]:
         print(f"  [{f['first_time_utc']}] {f['classification']}: {f['verdict']}")

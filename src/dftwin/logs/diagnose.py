@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import OutputPathError
+from ..errors import DataFileError, OutputPathError
 from ..signals import MODE_NAMES, MONITORED, SIGNALS
 from .align import AlignedLog, align, log_settings
 from .coverage import CoverageModel, read_coverage
@@ -58,6 +58,56 @@ ZONE_CODES = {"normal": 0, "warning": 1, "alarm": 2, "excluded": -1, "failed": -
 
 class OutputExistsError(OutputPathError):
     """The output directory holds results and ``--force`` was not given."""
+
+
+class NoSteadyWindowError(DataFileError):
+    """A log without (enough) steady windows to judge or to learn from."""
+
+
+def longest_steady_demand(aligned: AlignedLog, tagmap: TagMap, load_tolerance: float) -> tuple[float, float]:
+    """The longest stretch of the grid with the demand (load, mode) unchanged and no gap.
+
+    Parameters
+    ----------
+    aligned : AlignedLog
+    tagmap : TagMap
+        For the load and mode constants of a map without those channels.
+    load_tolerance : float
+        Demand changes up to this are one demand [% of MCR].
+
+    Returns
+    -------
+    (duration, start) : tuple of float
+        Duration [s] (grid points x step) and its start [s from the log start]; (0, 0) for an empty log.
+    """
+    n = len(aligned)
+    if not n:
+        return 0.0, 0.0
+    vals = aligned.values
+    gap = np.zeros(n, bool)
+    for k, v in vals.items():
+        if k in MONITORED or k in _COND or k == "engine_speed":
+            gap |= ~np.isfinite(v) & ~aligned.bad.get(k, np.zeros(n, bool))
+
+    def demand(name):
+        if name in vals:
+            return vals[name]
+        c = _conditions_row(aligned, tagmap, 0)[name]
+        return np.full(n, c)
+
+    load, mode = demand("load"), demand("mode")
+    gap |= ~np.isfinite(load) | ~np.isfinite(mode)
+    best, best_start, run, start, ref_load, ref_mode = 0, 0, 0, 0, math.nan, math.nan
+    for i in range(n):
+        if gap[i]:
+            run = 0
+            continue
+        if run == 0 or mode[i] != ref_mode or abs(load[i] - ref_load) > load_tolerance:
+            run, start, ref_load, ref_mode = 0, i, load[i], mode[i]
+        run += 1
+        if run > best:
+            best, best_start = run, start
+    return best * aligned.interval, float(aligned.time[best_start])
 
 
 @dataclass
@@ -210,6 +260,13 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     logged = set(aligned.values)
     not_logged = [p for p in MONITORED if p not in logged]
     over, notes = eds_overrides(aligned, m, not_logged)
+    tol = over["steady"]["load_tolerance"]
+    longest, at = longest_steady_demand(aligned, m, tol)
+    if longest < notes["steady_window_s"] - 1e-9:
+        raise NoSteadyWindowError(
+            f"{log}: no steady window: the longest stretch with the demand unchanged (load within {tol:g} %, same "
+            f"mode) and every channel fresh is {longest:g} s (from {_utc(aligned, at) if len(aligned) else '-'}), "
+            f"the EDS needs {notes['steady_window_s']:g} s; nothing can be judged")
     prepare_out_dir(out, force)
     with tempfile.TemporaryDirectory() as td:
         over["expert_knowledge"] = str(_offline_knowledge(Path(td)))
@@ -225,6 +282,9 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     if figures:
         summary["figures"] = _figures(out, res, summary, aligned, eds)
         _atomic_json(out / "summary.json", summary)
+    if not summary["judged"]:
+        raise NoSteadyWindowError(f"{log}: {summary['no_steady_window']} (the steady-state test of the EDS; "
+                                  f"{out / 'summary.json'} and the time series say where it failed)")
     return DiagnosisResult(summary=summary, events=res["events"], out_dir=out, aligned=aligned)
 
 

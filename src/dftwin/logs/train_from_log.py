@@ -25,20 +25,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import DataFileError
 from ..signals import MODE_NAMES, MONITORED
 from .align import AlignedLog, align, log_settings
 from .coverage import COVERAGE_JSON, merge_intervals
-from .diagnose import _conditions_row
+from .diagnose import NoSteadyWindowError, _conditions_row
 from .readers import read_log
 from .tagmap import TagMap, load_tagmap
 
 _INPUTS = ("load", "mode", "ambient_temperature", "air_cooler_coolant_temperature", "gvu_gas_pressure",
            "diesel_lhv", "gas_lhv")
-
-
-class NoSteadyWindowError(DataFileError):
-    """A log without (enough) steady windows to learn from."""
 
 
 def steady_windows(aligned: AlignedLog, tagmap: TagMap, *, window: float, settle: float, spread: float,
