@@ -23,6 +23,9 @@ from typing import Any
 import numpy as np
 
 from ..control.actuator_watch import ActuatorWatch
+from ..control.tables import load_ecs_config
+from ..engine.spec import EngineSpec
+from ..engines import EngineDataSet, resolve, using
 from ..control.load_acceptance import LoadAcceptance
 from ..control.protection_config import load_protection_config
 from ..control.sensor_supervisor import ControlSensorSupervisor
@@ -31,6 +34,7 @@ from ..faults.degradation import DegradationSchedule, health_columns
 from ..faults.injector import FaultInjector
 from ..safety.ams import AlarmMonitor
 from ..safety.ess import GasSafety
+from ..safety.gas_detection import GasLeakMonitor
 from ..safety.overspeed import OverspeedTrip
 from ..scenario import Scenario
 from ..signals import MODES, MONITORED, SENSORS
@@ -175,20 +179,37 @@ class UnifiedDigitalSystem:
         EDS cycle [s].
     cf_ramp : float
         Time over which a new correction factor is ramped in [s] (0: a step).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`: a shipped name or a data set folder; default the engine
+        in force). Its engine, ECS, alarm, safety and protection data build the loop; the
+        scenario's ``load_model``, else the data set's, is the shaft load.
     """
 
     def __init__(self, scenario: Scenario, model=None, eds_options: dict | None = None, dt: float = DEFAULT_DT,
-                 eds_period: float = 0.1, cf_ramp: float = 2.0) -> None:
+                 eds_period: float = 0.1, cf_ramp: float = 2.0,
+                 engine: str | Path | EngineDataSet | None = None) -> None:
+        #: The engine data set the loop is built from (every data file of the run).
+        self.engine = resolve(engine)
+        with using(self.engine):
+            self._build(scenario, model, eds_options, dt, eds_period, cf_ramp)
+
+    def _build(self, scenario, model, eds_options, dt, eds_period, cf_ramp) -> None:
+        eng = self.engine
         self.scenario = scenario
         self.dt = dt
         op = scenario.operating_point
-        self.twin = settled_twin(op, dt=dt)
+        self.load_model = scenario.load_model or eng.load_model
+        self.twin = settled_twin(op, dt=dt, spec=EngineSpec.load(eng.spec), ecs_config=load_ecs_config(eng.ecs),
+                                 load_model=self.load_model)
         self.twin.time = 0.0
         self.fos = FaultInjector(list(scenario.faults), dt, seed=scenario.seed)
         #: Mechanical degradations of the scenario: they act on the plant physics, never on readings.
         self.degradation = DegradationSchedule(scenario.degradations)
-        self.ams = AlarmMonitor()
-        self.ess = GasSafety()
+        self.ams = AlarmMonitor(eng.alarms)
+        self.ess = GasSafety(eng.ess)
+        pl = self.twin.plant
+        #: Gas detection in the double-walled gas pipe ventilation and the GVU mass balance (data/ess.toml).
+        self.gas_monitor = GasLeakMonitor(pl.v_gm * 1e5 / (pl.r_gas * pl.t_gas), seed=scenario.seed)
         self.eds = None
         self.notices: list[str] = []
         if scenario.uds_enabled:
@@ -219,7 +240,7 @@ class UnifiedDigitalSystem:
         self.views: dict[str, float] = {}
         # closed-loop protection (data/protection.toml): control-sensor validation, overspeed trip,
         # loading ramp, actuator watch
-        prot = load_protection_config()
+        prot = load_protection_config(eng.protection)
         self._prot = prot
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
@@ -490,15 +511,44 @@ class UnifiedDigitalSystem:
             self.alarms.append({"time": ev["time"], "signal": ev["signal"], "level": ev["level"], "state": ev["state"]})
         if self.ams.shutdown and self.shutdown_time is None:
             self._shutdown(t, "AMS", "engine shutdown: fuel cut off")
+        leak = self.fos.gas_leak(t) if gas else 0.0  # diesel mode: gas supply shut off, pipe vented
+        self._gas_detection(t, leak, gas, out)
         if gas:
-            leak = self.fos.gas_leak(t)
             tw.gas_leak[0] = leak
-            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0])):
+            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0]),
+                                      lel=self.gas_monitor.reading):
                 self._emit(ev)
             if self.ess.trip_requested:
                 self._transfer_to_diesel(t, self.ess.trip_reason or "gas trip", self._rec)
                 self.ess.acknowledge()
                 tw.gas_leak[0] = 0.0  # gas supply shut off: the leak stops
+
+    def _gas_detection(self, t: float, leak: float, gas: bool, out: dict) -> None:
+        """Double-walled pipe gas detector (AMS alarm at 20 % LEL) and GVU mass balance: one detection per leak."""
+        found = self.gas_monitor.update(t, self.dt, leak, gas_mode=gas, gvu_flow=float(out.get("gvu_mass_flow", math.nan)),
+                                        admitted=float(out.get("gas_mass_flow", math.nan)),
+                                        manifold_pressure=float(self.measured.get("gas_manifold_pressure", math.nan)))
+        for f in found:
+            if f["what"] == "alarm_cleared":
+                ev = {"time": t, "source": "AMS", "kind": "alarm", "signal": "gas_leak", "severity": "alarm",
+                      "level": "alarm", "state": "cleared", "message": f"ALARM gas_detection cleared: {f['message']}",
+                      "name": "gas_detection"}
+                self.ams.log.append(ev)
+                self._emit(ev)
+                self.alarms.append({"time": t, "signal": "gas_leak", "level": "alarm", "state": "cleared"})
+                continue
+            name = "gas_detection" if f["what"] == "alarm_raised" else "gas_flow_imbalance"
+            if f["detection"]:
+                self.loop_detections.append({"time": t, "signal": "gas_leak", "classification": "mechanical_failure",
+                                             "kind": name, "component": "gas_piping", "source": "ESS", "deviation": None,
+                                             "message": f["message"]})
+            if f["what"] == "alarm_raised":
+                self._ams_external(t, name, "gas_leak", "alarm", f["message"])
+            elif f["detection"]:
+                self._ams_external(t, name, "gas_leak", "warning", f["message"])
+            else:
+                self._emit({"time": t, "source": "ESS", "kind": "notice", "signal": "gas_leak", "severity": "warning",
+                            "message": f["message"]})
 
     def _actuator_pairs(self) -> dict[str, tuple[float, float]]:
         """Command and position of every actuator [% of full scale; GAV: command vs delivered duration]."""
@@ -590,8 +640,10 @@ class UnifiedDigitalSystem:
         rec = Recorder(out_dir, cols, force=force, summary=summary) if out_dir is not None else _MemoryRecorder(cols)
         self._rec = rec
         steps = int(round(sc.duration / self.dt))
+        summary["engine"] = self.engine.name
+        summary["load_model"] = self.load_model
         wall0 = _time.perf_counter()
-        with rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
+        with using(self.engine), rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
             for note in self.notices:
                 rec.event({"time": 0.0, "source": "UDS", "kind": "notice", "signal": None, "severity": "info", "message": note})
             for k in range(steps + 1):
@@ -683,7 +735,9 @@ class UnifiedDigitalSystem:
 
 
 def run_scenario(scenario: Scenario, out_dir: str | Path | None = None, *, force: bool = False, model=None,
-                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT) -> RunResult:
-    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`)."""
-    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt)
+                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT,
+                 engine: str | Path | EngineDataSet | None = None) -> RunResult:
+    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`) on ``engine``
+    (a shipped name or a data set folder; default the engine in force, :func:`dftwin.engines.active`)."""
+    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt, engine=engine)
     return uds.run(out_dir, force=force, show_progress=show_progress)
