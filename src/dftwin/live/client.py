@@ -78,12 +78,22 @@ class Monitor:
         Stop after this wall-clock time [s] whatever happens (a bound for tests and scripts).
     reconnect_delay : float
         Wait between two connection attempts [s].
+    security : dict, optional
+        The secure channel and certificate identity (:func:`dftwin.live.security.secure_client`):
+        ``security`` = (policy, mode) or None, ``certificate``, ``private_key`` (the client's
+        application certificate; self-signed when absent), ``server_certificate`` (pinned),
+        ``user_certificate``, ``user_key`` (an X509 user identity instead of user + password).
+    publish : dict, optional
+        Publish the verdicts (:class:`dftwin.live.publish.VerdictPublisher`): ``url`` of the
+        monitor's own OPC UA server and its security keys (``security``, ``users``,
+        ``certificate``, ``private_key``).
     """
 
     def __init__(self, url: str, tagmap: TagMap, model, out_dir=None, *, closed_loop: bool = False,
                  user: str | None = None, password: str | None = None, action_interval: float | None = None,
                  duration: float | None = None, max_wall: float | None = None, reconnect_delay: float = 1.0,
-                 publishing_interval: float = 0.05, web: tuple[str, int] | None = None) -> None:
+                 publishing_interval: float = 0.05, web: tuple[str, int] | None = None,
+                 security: dict | None = None, publish: dict | None = None) -> None:
         from ..eds import EngineDiagnostics
 
         if not url.startswith("opc.tcp://"):
@@ -96,6 +106,8 @@ class Monitor:
         self.eds = EngineDiagnostics(model, **opts)
         self.earlier: list[dict] = []
         self.closed_loop, self.user, self.password = closed_loop, user, password
+        self.security_options = dict(security or {})
+        self.channel: str | None = None
         self.duration, self.max_wall, self.reconnect_delay = duration, max_wall, reconnect_delay
         self.publishing_interval = publishing_interval
         self.out_dir = Path(out_dir) if out_dir is not None else None
@@ -121,6 +133,18 @@ class Monitor:
         self._pending_writes: list[tuple[str, float, str]] = []
         self._events_file = None
         self.connected = asyncio.Event()
+        self.publisher = None
+        if publish is not None:
+            from .publish import VerdictServer
+
+            self.publisher = VerdictServer(self, publish["url"], publish.get("security", ("None", "Basic256Sha256,Sign",
+                                                                                          "Basic256Sha256,SignAndEncrypt")),
+                                           publish.get("certificate"), publish.get("private_key"))
+        self.plant_writer = None
+        if tagmap.publish:
+            from .publish import PlantWriter
+
+            self.plant_writer = PlantWriter(tagmap.publish)
         self.console = None
         if web is not None:
             from .web import Console
@@ -274,12 +298,18 @@ class Monitor:
 
     # ------------------------------------------------------------------ the connection
     async def _session(self, ua, Client) -> None:
+        from .security import secure_client
+
         client = Client(self.url, timeout=4.0)
-        if self.user:
-            client.set_user(self.user)
-            client.set_password(self.password or "")
+        sec = self.security_options
+        await secure_client(client, security=sec.get("security"), certificate=sec.get("certificate"),
+                            private_key=sec.get("private_key"), server_certificate=sec.get("server_certificate"),
+                            user=self.user, password=self.password, user_certificate=sec.get("user_certificate"),
+                            user_key=sec.get("user_key"))
         async with client:
             self._lost = False
+            pol = client.security_policy
+            self.channel = "None" if pol.Mode == ua.MessageSecurityMode.None_ else f"{pol.URI.rsplit('#', 1)[-1]},{pol.Mode.name}"
             idx = await client.get_namespace_index(self.map.namespace)
             nodes = {k: client.get_node(_node_id(ua, nid, idx)) for k, nid in self.map.all_read_nodes().items()}
             self._keys = {n.nodeid: k for k, n in nodes.items()}
@@ -310,6 +340,9 @@ class Monitor:
                     self.stale_periods += 1
                     self._note("data_stale", "warning", f"no heartbeat for {self.map.stale_timeout:g} s: data stale, "
                                                         "the EDS neither judges nor writes")
+                if fresh and self.plant_writer is not None and self.cycles:
+                    for nid, err in await self.plant_writer.write(self, client, ua, lambda n: _node_id(ua, n, idx)):
+                        self._note("publish_refused", "warning", f"verdict node {nid} not written: {err}", node=nid)
                 if self._lost:
                     raise ConnectionError("subscription lost")
                 if self._done():
@@ -335,6 +368,10 @@ class Monitor:
         reason = "completed"
         if self.console is not None:
             await self.console.start()
+        if self.publisher is not None:
+            # up before the plant connection (its standard address space takes a few seconds of CPU to build:
+            # done while the EDS is not yet judging)
+            await self.publisher.start()
         try:
             first = True
             while not self._stop.is_set() and not self._done():
@@ -358,6 +395,8 @@ class Monitor:
         finally:
             if self.console is not None:
                 await self.console.stop()
+            if self.publisher is not None:
+                await self.publisher.stop()
         wall = _time.monotonic() - self._wall0
         cpu = _time.process_time() - cpu0
         summary = self.summary(reason, wall, cpu)
@@ -380,8 +419,10 @@ class Monitor:
             "final_reference": dict(self.eds.reference), "imposed": list(self.imposed_log), "alarms": list(self.alarms),
             "earlier_runs": list(self.earlier),
             "live": {
-                "closed_loop": self.closed_loop, "eds_cycles": self.cycles, "engine_time_end": self.engine_time,
+                "closed_loop": self.closed_loop, "channel": self.channel, "eds_cycles": self.cycles, "engine_time_end": self.engine_time,
                 "stale_periods": self.stale_periods, "reconnects": self.reconnects, "writes": list(self.writes),
+                "published_on": self.publisher.url if self.publisher is not None else None,
+                "plant_verdict_writes": self.plant_writer.writes if self.plant_writer is not None else 0,
                 "wall_time_s": wall, "cpu_s": cpu, "cpu_fraction_of_one_core": cpu / wall if wall > 0 else None,
                 "latency_s": {"median": statistics.median(lat), "p95": lat[int(0.95 * (len(lat) - 1))], "max": lat[-1],
                               "n": len(lat), "what": "server publish (source timestamp of the engine-time node) to the end "
