@@ -35,6 +35,7 @@ from ..faults.injector import FaultInjector
 from ..safety.ams import AlarmMonitor
 from ..safety.ess import GasSafety
 from ..safety.gas_detection import GasLeakMonitor
+from ..safety.limits import load_gas_detection_config
 from ..safety.overspeed import OverspeedTrip
 from ..scenario import Scenario
 from ..signals import MODES, MONITORED, SENSORS
@@ -210,7 +211,8 @@ class UnifiedDigitalSystem:
         self.ess = GasSafety(eng.ess)
         pl = self.twin.plant
         #: Gas detection in the double-walled gas pipe ventilation and the GVU mass balance (data/ess.toml).
-        self.gas_monitor = GasLeakMonitor(pl.v_gm * 1e5 / (pl.r_gas * pl.t_gas), seed=scenario.seed)
+        self.gas_monitor = GasLeakMonitor(pl.v_gm * 1e5 / (pl.r_gas * pl.t_gas), load_gas_detection_config(eng.ess),
+                                          seed=scenario.seed)
         self.eds = None
         self.notices: list[str] = []
         if scenario.uds_enabled:
