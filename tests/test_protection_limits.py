@@ -37,8 +37,11 @@ def _without_valve_fault_trip(monkeypatch):
     from dftwin.safety.ess import GasSafety
     from dftwin.safety.limits import load_ess_config
 
-    cfg = dataclasses.replace(load_ess_config(), valve_fault_delay=1e9)
-    monkeypatch.setattr(sim, "GasSafety", lambda: GasSafety(cfg))
+    def without(config=None):
+        base = config if hasattr(config, "valve_fault_delay") else load_ess_config(config)
+        return GasSafety(dataclasses.replace(base, valve_fault_delay=1e9))
+
+    monkeypatch.setattr(sim, "GasSafety", without)
 
 
 def _run(mode, load, faults, duration=30.0):
