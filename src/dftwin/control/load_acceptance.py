@@ -54,12 +54,15 @@ class FuelFaultLoadShare:
 
         e      = (n - n_set) / n_set                          [pu]
         L_ref += 100 e / droop * dt / reset_time              [% MCR]
-        L      = lag(clip(L_ref + 100 e / droop, 0, max_load))
+        L      = lag(clip(L_ref + 100 e / droop, 0, min(demand, max_load)))
 
     The speed ``n`` is the vote of the independent pickups. With a constant
     torque load the held fuel actuator fixes the engine torque; the droop
     makes the load torque rise with speed, so the set settles where its
-    torque is carried (a bang-bang shed-and-restore along the loading ramps
+    torque is carried, up to the demanded load (the other sets cannot be
+    assumed to give up load: a fuel actuator held above the need lets the
+    speed rise to the independent overspeed trip, the safe action of IACS UR
+    M3). A bang-bang shed-and-restore along the loading ramps
     limit-cycles instead: twin, fuel rack held at 50 % at 80 % load, the speed
     swung 469 -> 591 rpm). Numbers: ``data/protection.toml``
     ``[load_acceptance]`` ``fuel_fault_*``.
@@ -81,15 +84,17 @@ class FuelFaultLoadShare:
         self.reference = float(initial)
         self.applied = float(initial)
 
-    def update(self, speed: float, setpoint: float, dt: float) -> float:
-        """Load share [% MCR] after one step ``dt`` [s] at the voted ``speed`` and its ``setpoint`` [rpm]."""
+    def update(self, speed: float, setpoint: float, dt: float, demand: float | None = None) -> float:
+        """Load share [% MCR] after one step ``dt`` [s] at the voted ``speed`` and its ``setpoint`` [rpm],
+        at most the ``demand`` [% MCR] (None: ``max_load``)."""
         import math
 
         if not (math.isfinite(speed) and setpoint > 0.0):
             return self.applied
+        top = self.max_load if demand is None else min(float(demand), self.max_load)
         e = (speed - setpoint) / setpoint
         share = 100.0 * e / self.droop
-        self.reference = min(max(self.reference + share * dt / self.reset_time, 0.0), self.max_load)
-        target = min(max(self.reference + share, 0.0), self.max_load)
+        self.reference = min(max(self.reference + share * dt / self.reset_time, 0.0), top)
+        target = min(max(self.reference + share, 0.0), top)
         self.applied += (target - self.applied) * (1.0 - math.exp(-dt / self.lag))
         return self.applied

@@ -376,7 +376,7 @@ class UnifiedDigitalSystem:
             # (droop with frequency restoration, dftwin.control.load_acceptance.FuelFaultLoadShare)
             if self._fuel_share is None:
                 self._fuel_share = FuelFaultLoadShare(self._prot["load_acceptance"], self.acceptance.applied)
-            applied = self._fuel_share.update(self.supervisor.speed_vote, tw.ecs.governor.setpoint, self.dt)
+            applied = self._fuel_share.update(self.supervisor.speed_vote, tw.ecs.governor.setpoint, self.dt, demand)
             self.acceptance.applied = applied
         else:
             applied = self.acceptance.update(demand, bool(tw.gas_mode[0]), self.dt)
