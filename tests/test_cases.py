@@ -95,3 +95,33 @@ def test_case_outputs_on_disk(u2):
     summ = json.loads((d / "summary.json").read_text())
     assert summ["paper_comparison"] and all({"quantity", "paper", "twin", "unit"} <= set(r) for r in summ["paper_comparison"])
     assert "final_reference" in summ
+
+
+# ---------------------------------------------------------------- the paper's ranges (issue #14 part 4)
+# Gaps still open are strict xfails: each names why; a pass flips it to a failure (remove the mark).
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue #14 part 4, open: EWG authority (tests/test_twin_fidelity.py::test_u2_ewg_settles_49pct_below_healthy): "
+    "the twin's EWG closes fully (-99 %), and sits ~-57 % after the speed correction"))
+def test_u2_ewg_vs_reference_as_the_paper(u2):
+    c = _cmp(u2)
+    assert c["ewg_opening_vs_reference"]["twin"] == pytest.approx(-0.49, abs=0.12)
+    assert c["ewg_after_speed_correction_vs_reference"]["twin"] == pytest.approx(-0.28, abs=0.10)
+
+
+def test_u1_boost_drop_and_lambda_as_the_paper(u1):
+    c = _cmp(u1)
+    assert c["boost_max_drop"]["twin"] == pytest.approx(0.17, abs=0.04)
+    lo, hi = c["lambda_range_10_11s"]["twin"]
+    assert 2.1 <= lo and hi <= 4.5  # paper 2.2-3.9; the twin's pre-fault diesel lambda is 2.14
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue #14 part 4, open: corrections at 19.1 / 29.5 s (paper 15 / 20 s). Not the EDS gate: the twin's "
+    "engine itself is in transient until ~16 s after the fault (governor swing of brake power +-5 %) and for "
+    "~6 s after the speed correction (paper: power back in 2 s); a 2 s or 1.5 s steady window gives "
+    "18.1 / 27.4 s and 19.1 / 28.2 s. The governor's response to the reading step is the open item."))
+def test_u1_corrections_within_2s_of_the_paper(u1):
+    c = _cmp(u1)
+    assert c["speed_correction_time"]["twin"] == pytest.approx(15.0, abs=2.0)
+    assert c["boost_correction_time"]["twin"] == pytest.approx(20.0, abs=2.0)

@@ -10,7 +10,8 @@ correction (U-1: 15 s, U-2: 25 s). Accepted ranges are those of issue #14:
   (paper 2.2-3.9; the twin's pre-fault diesel lambda is 2.14, so the lower end
   is 2.1); the true speed runs about 5 % slow (paper).
 * U-2: boost +10.9 % and T/C speed +5.4 % above the healthy values over 15-25 s,
-  lambda ~2.3 at 20 s (paper); accepted +-3 %, +-1.5 % and +-0.15.
+  lambda ~2.3 at 20 s (paper); accepted +-3 %, +-1.5 % and +-0.15; the EWG settles
+  49 +- 12 % below its healthy opening by 22 s (not met yet: strict xfail below).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dftwin.operating_point import OperatingPoint
 from dftwin.uds.warm_start import settled_twin
 
 T_FAULT = 10.0  # s, paper Table 4
-RECORD = ("charge_air_pressure", "lambda", "engine_speed", "turbocharger_speed", "brake_power")
+RECORD = ("charge_air_pressure", "lambda", "engine_speed", "turbocharger_speed", "brake_power", "waste_gate_opening")
 
 
 def _faulted_run(mode: str, t_end: float) -> tuple[dict[str, np.ndarray], dict[str, float]]:
@@ -96,3 +97,18 @@ def test_u2_boost_tc_speed_lambda(u2):
     assert abs(tc - paper["tc_speed_vs_reference"]) <= 0.015, (
         f"T/C speed {100 * tc:+.1f} %, paper +{100 * paper['tc_speed_vs_reference']:g} %")
     assert abs(lam - paper["lambda_with_faults"]) <= 0.15, f"lambda {lam:.2f} at 20 s, paper {paper['lambda_with_faults']}"
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue #14 part 4, open: the twin's EWG has too little authority (shut, it cannot raise the boost "
+    "by the 11 % the faulty reading asks for at the 5 % low speed): it closes fully (-99 %). A smaller "
+    "turbine and a larger EWG (turbine flow coefficient x0.93, EWG x1.6) give -52 %, but break 17 of the "
+    "112 reference checks (BSEC, gas NOx Tier III, lambda, diesel boost): a full recalibration with "
+    "tools/calibrate.py (U-2 target built in) is needed. Strict: passes -> remove the mark."))
+def test_u2_ewg_settles_49pct_below_healthy(u2):
+    rec, pre = u2
+    paper = paper_results()["case_U2"]["ewg_opening_vs_reference"]
+    t = rec["time"]
+    w = (t >= 22.0) & (t <= 25.0)  # paper: settled by 22 s, speed correction at 25 s
+    rel = rec["waste_gate_opening"][w].mean() / pre["waste_gate_opening"] - 1.0
+    assert abs(rel - paper) <= 0.12, f"EWG {100 * rel:+.0f} % of its healthy opening over 22-25 s, paper {100 * paper:+g} +- 12 %"

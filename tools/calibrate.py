@@ -34,7 +34,9 @@ PARAMS = [
     (("cylinder",), "volumetric_efficiency", 0.55, 0.95),
     (("cylinder",), "scavenge_flow_coefficient", 0.0, 40.0),
     (("cylinder",), "effective_compression_ratio", 8.5, 13.5),
-    (("cylinder",), "expansion_ratio", 11.0, 15.0),
+    # Miller: the expansion ratio is searched as its margin over the effective compression ratio,
+    # >= 0 (a hard bound: late inlet valve closing shortens compression, never the expansion stroke)
+    (("cylinder",), "expansion_margin", 0.0, 3.0),
     (("cylinder", "diesel"), "constant_volume_fraction", 0.05, 0.8),
     (("cylinder", "gas"), "constant_volume_fraction", 0.1, 0.95),
     (("cylinder", "diesel"), "wall_heat_fraction", 0.06, 0.18),
@@ -77,6 +79,10 @@ def _get(data, path, key):
 def to_vector(spec_data, ecs):
     v = []
     for path, key, lo, hi in PARAMS:
+        if key == "expansion_margin":
+            c = spec_data["cylinder"]
+            v.append(max(c["expansion_ratio"] - c["effective_compression_ratio"], 0.0))
+            continue
         x = _get(spec_data, path, key)
         v.append(np.log(x) if key in LOG else x)
     table = dict(zip(ecs["waste_gate"]["load"], ecs["waste_gate"]["charge_air_pressure"]))
@@ -87,7 +93,12 @@ def to_vector(spec_data, ecs):
 def apply(vec, base_spec, base_ecs):
     data = copy.deepcopy(base_spec.data)
     for (path, key, lo, hi), x in zip(PARAMS, vec):
+        if key == "expansion_margin":
+            continue
         _set(data, path, key, np.exp(x) if key in LOG else x)
+    for (path, key, lo, hi), x in zip(PARAMS, vec):
+        if key == "expansion_margin":
+            data["cylinder"]["expansion_ratio"] = float(data["cylinder"]["effective_compression_ratio"] + x)
     spec = EngineSpec(data=data, source="calibration")
     spec._derive()
     ecs = copy.deepcopy(base_ecs)
@@ -106,17 +117,37 @@ MIN_CLOSED_BOOST_RISE = 0.15
 _LAST = {}
 
 
+#: Paper U-2 (gas 100 %, Table 4): with the speed reading x1.05 and the boost reading x0.90 the EWG
+#: settles 49 +- 12 % below its healthy opening by 22 s; with the speed reading corrected (boost reading
+#: x0.90 only) 28 +- 10 % below. Settled twin columns with these readings fed to its ECS; the
+#: residual pulls each to the paper's value (tolerance: half the paper's spread).
+U2_GAINS = ((1.05, 0.90), (1.00, 0.90))   # (engine speed, charge air pressure) reading / true
+U2_EWG = ((-0.49, 0.06), (-0.28, 0.05))   # EWG opening / healthy opening - 1: target, tolerance
+_N_BASE = 2 * len(LOADS) + len(AUTHORITY_LOADS)
+
+
 def simulate(spec, ecs, duration=45.0):
-    """Settle the 10 reference points (+ EWG-shut authority points); continue from the last state."""
+    """Settle the 10 reference points, the EWG-shut authority points and the paper's U-2 readings.
+
+    Continues from the last state when there is one (else 120 s)."""
     pts = [OperatingPoint(m, l) for m in ("diesel", "gas") for l in LOADS]
     pts += [OperatingPoint("gas", l) for l in AUTHORITY_LOADS]
+    pts += [OperatingPoint("gas", 100.0) for _ in U2_GAINS]
     twin = EngineTwin(pts, spec=spec, ecs_config=ecs)
     if "snap" in _LAST:
         twin.restore(_LAST["snap"])
     else:
         duration = 120.0
-    twin.ecs.waste_gate.imposed[10:] = 0.0
-    twin.run(duration)
+    twin.ecs.waste_gate.imposed[2 * len(LOADS):_N_BASE] = 0.0
+    g_speed = np.ones(len(pts))
+    g_boost = np.ones(len(pts))
+    g_speed[_N_BASE:] = [g[0] for g in U2_GAINS]
+    g_boost[_N_BASE:] = [g[1] for g in U2_GAINS]
+    for _ in range(int(round(duration / twin.dt))):
+        r = dict(twin.outputs)
+        r["engine_speed"] = np.asarray(r["engine_speed"]) * g_speed
+        r["charge_air_pressure"] = np.asarray(r["charge_air_pressure"]) * g_boost
+        twin.step(r)
     snap = twin.snapshot()
     if np.all(np.isfinite(snap)):
         _LAST["snap"] = snap
@@ -150,8 +181,13 @@ def residuals(vec, base_spec, base_ecs):
             # boost must follow its table: EWG inside its authority (not closed)
             sp = np.asarray(out["charge_air_pressure_setpoint"][sl])
             res.extend(20.0 * (np.asarray(out["charge_air_pressure"][sl]) - sp) / sp)
-    closed = np.asarray(out["charge_air_pressure"][10:]) / np.asarray(out["charge_air_pressure_setpoint"][10:]) - 1.0
+    au = slice(2 * len(LOADS), _N_BASE)
+    closed = np.asarray(out["charge_air_pressure"][au]) / np.asarray(out["charge_air_pressure_setpoint"][au]) - 1.0
     res.extend(10.0 * np.maximum(MIN_CLOSED_BOOST_RISE - closed, 0.0) / 0.02)
+    ewg_ref = float(np.asarray(out["waste_gate_opening"])[len(LOADS)])  # gas 100 %, healthy
+    for j, (target, tol) in enumerate(U2_EWG):
+        rel = float(np.asarray(out["waste_gate_opening"])[_N_BASE + j]) / ewg_ref - 1.0
+        res.append((rel - target) / tol)
     # Miller: the expansion ratio cannot be smaller than the effective compression ratio
     c = spec["cylinder"]
     res.append(20.0 * max(c["effective_compression_ratio"] - c["expansion_ratio"], 0.0))
@@ -183,9 +219,13 @@ _N = 0
 
 
 def main() -> None:
+    global MIN_CLOSED_BOOST_RISE
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--iterations", type=int, default=12)
+    ap.add_argument("--closed-rise", type=float, default=0.15,
+                    help="least boost rise over the gas target with the EWG shut at 75-100 %% [fraction]")
     args = ap.parse_args()
+    MIN_CLOSED_BOOST_RISE = args.closed_rise
     base_spec = EngineSpec.load()
     base_ecs = load_ecs_config()
     x0 = to_vector(base_spec.data, base_ecs)
@@ -200,6 +240,8 @@ def main() -> None:
     print(f"final cost {0.5 * np.sum(r**2):.2f}, worst {np.max(np.abs(r)):.2f}")
     for (path, key, _, _), x in zip(PARAMS, sol.x):
         print(f"{'.'.join(path)}.{key} = {np.exp(x) if key in LOG else x:.6g}")
+    spec, _ = apply(sol.x, base_spec, base_ecs)
+    print(f"cylinder.expansion_ratio = {spec['cylinder']['expansion_ratio']:.6g} (effective compression ratio + margin)")
     print("waste_gate boost table (100, 85, 75, 50, 25 %):", np.round(sol.x[len(PARAMS):], 4).tolist())
 
 
