@@ -21,6 +21,7 @@ class limits of the reference file ``[transient]``:
 cost = ((boost_max_drop - 0.17) / 0.04)^2 + (lambda 10-11 s outside [2.2, 3.9] / 0.5)^2
        + 0.1 * (worst load-step dip / 0.10)^2 + (speed below -8 % / 0.01)^2
        + (lambda below 1.8 in 10-15 s / 0.1)^2
+       + (range of brake power, boost, T/C speed over 13-15 s beyond the EDS steady spread 0.015 / 0.015)^2
 
 Usage::
 
@@ -45,6 +46,9 @@ T_CORRECT = 15.0    # s, paper's speed correction (end of the judged window)
 BOOST_TARGET, BOOST_TOL = 0.17, 0.04
 LAMBDA_BAND = (2.2, 3.9)  # paper; tests/test_twin_fidelity.py accepts 2.1-4.5 (issue #14)
 SPEED_MIN = -0.08   # lowest true speed 10-15 s [fraction of the pre-fault speed]: the paper's engine runs ~5 % slow
+#: EDS steady-state spread over its window (eds.toml [steady] spread): the engine must be this steady
+#: over 13-15 s for the EDS to correct at the paper's 15 s
+STEADY_SPREAD = 0.015
 LAMBDA_FLOOR = 1.8  # lowest lambda 10-15 s [-]: the paper's 2.2-3.9 fluctuation has no rich dip (pre-fault 2.14)
 
 
@@ -92,6 +96,7 @@ def u1_figures(cand: list[dict], duration: float = T_CORRECT + 1.0) -> list[dict
             rec[name][k] = out[name]
     pre = (t > T_FAULT - 1.0) & (t < T_FAULT)
     win = (t >= T_FAULT) & (t <= T_CORRECT)
+    late = (t >= T_CORRECT - 2.0) & (t <= T_CORRECT)
     w1 = (t >= T_FAULT) & (t <= T_FAULT + 1.0)
     res = []
     for j in range(len(cand)):
@@ -105,6 +110,10 @@ def u1_figures(cand: list[dict], duration: float = T_CORRECT + 1.0) -> list[dict
             "speed_drop_12_15": 1.0 - rec["engine_speed"][(t >= 12.0) & (t <= T_CORRECT), j].mean() / n0,
             "speed_min": rec["engine_speed"][win, j].min() / n0 - 1.0,
             "lambda_min_10_15": rec["lambda"][win, j].min(),
+            # the EDS judges only on a steady engine (eds.toml [steady]): for the paper's 15 s correction
+            # the key readings must be steady by ~13 s; largest relative range over 13-15 s of them
+            "unsettled_13_15": max(float(np.ptp(rec[k][late, j]) / abs(rec[k][late, j].mean()))
+                                   for k in ("brake_power", "charge_air_pressure", "turbocharger_speed")),
         })
     return res
 
@@ -137,8 +146,9 @@ def cost(u1: dict, ls: dict) -> float:
     lam_ex = max(0.0, lo - u1["lambda_min"]) + max(0.0, u1["lambda_max"] - hi)
     under = max(0.0, SPEED_MIN - u1["speed_min"])  # undershoot beyond the paper's ~5 % speed loss
     smoke = max(0.0, LAMBDA_FLOOR - u1["lambda_min_10_15"])  # the paper reports no lambda dip below its range
+    unsettled = max(0.0, u1["unsettled_13_15"] - STEADY_SPREAD)  # not steady for the paper's correction time
     c = (((u1["boost_max_drop"] - BOOST_TARGET) / BOOST_TOL) ** 2 + (lam_ex / 0.5) ** 2 + 0.1 * (ls["dip"] / 0.10) ** 2
-         + (under / 0.01) ** 2 + (smoke / 0.1) ** 2)
+         + (under / 0.01) ** 2 + (smoke / 0.1) ** 2 + (unsettled / STEADY_SPREAD) ** 2)
     return c if ls["ok"] else c + 1e3
 
 
@@ -158,13 +168,14 @@ def report(cand: list[dict], u1: list[dict], ls: list[dict], top: int | None = N
     rows = sorted(range(len(cand)), key=lambda j: cost(u1[j], ls[j]))[:top]
     print(f"{'kp':>5} {'ki':>5} {'kd':>5} {'tf':>5} {'sf':>5} {'J_tc':>5} {'J_e':>6} {'V_ir':>4} | "
           f"{'boost_drop':>10} {'lambda 10-11 s':>14} "
-          f"{'P_min':>6} {'n_min':>6} {'lam_lo':>6} | {'dip':>5} {'rec_s':>5} ok | cost")
+          f"{'P_min':>6} {'n_min':>6} {'lam_lo':>6} {'unst':>5} | {'dip':>5} {'rec_s':>5} ok | cost")
     for j in rows:
         c, a, b = cand[j], u1[j], ls[j]
         print(f"{c['kp']:5.2f} {c['ki']:5.2f} {c['kd']:5.2f} {c['derivative_filter']:5.2f} {c['speed_filter']:5.2f} "
               f"{c['tc_inertia']:5.2f} {c['engine_inertia']:6.0f} {c['inlet_volume']:4.1f} | "
               f"{a['boost_max_drop']:10.3f} {a['lambda_min']:6.2f}-{a['lambda_max']:<7.2f} "
-              f"{a['power_min']:6.2f} {a['speed_min']:6.3f} {a['lambda_min_10_15']:6.2f} | {b['dip']:5.3f} {b['recovery']:5.2f} "
+              f"{a['power_min']:6.2f} {a['speed_min']:6.3f} {a['lambda_min_10_15']:6.2f} {a['unsettled_13_15']:5.3f} | "
+              f"{b['dip']:5.3f} {b['recovery']:5.2f} "
               f"{'y' if b['ok'] else 'n'}  | {cost(a, b):.3f}")
 
 
