@@ -186,8 +186,13 @@ def residuals(vec, base_spec, base_ecs):
     res.extend(10.0 * np.maximum(MIN_CLOSED_BOOST_RISE - closed, 0.0) / 0.02)
     ewg_ref = float(np.asarray(out["waste_gate_opening"])[len(LOADS)])  # gas 100 %, healthy
     for j, (target, tol) in enumerate(U2_EWG):
-        rel = float(np.asarray(out["waste_gate_opening"])[_N_BASE + j]) / ewg_ref - 1.0
-        res.append((rel - target) / tol)
+        col = _N_BASE + j
+        rel = float(np.asarray(out["waste_gate_opening"])[col]) / ewg_ref - 1.0
+        # an EWG shut at its stop has no gradient: continue the residual with the boost the reading
+        # still lacks (0 while the EWG controls), so the search sees which way gives authority
+        measured = float(np.asarray(out["charge_air_pressure"])[col]) * U2_GAINS[j][1]
+        lack = max(0.0, 1.0 - measured / float(np.asarray(out["charge_air_pressure_setpoint"])[col]))
+        res.append((rel - target) / tol - lack / 0.005)
     # Miller: the expansion ratio cannot be smaller than the effective compression ratio
     c = spec["cylinder"]
     res.append(20.0 * max(c["effective_compression_ratio"] - c["expansion_ratio"], 0.0))
