@@ -43,6 +43,7 @@ from .failures import (
 )
 from .hypotheses import decide, load_hypothesis_config
 from .isolation import is_mechanical
+from .lag import LagMonitor
 from .monitoring import ZONE_NAMES, RingBuffer
 from .signatures import load_shipped
 from .steady import SteadyDetector
@@ -181,6 +182,13 @@ class EngineDiagnostics:
         self._position_idx = [(self.index[p], a) for p, a in
                               cfg.raw.get("failure", {}).get("position_feedback", {}).items() if p in self.index]
         self._act = ActuatorMonitor(cfg)
+        lg = cfg.raw.get("lag", {})
+        pairs = [(self.index[a], self.index[b], a, b) for a, b in lg.get("pairs", {}).items()
+                 if a in self.index and b in self.index]
+        self._lag = LagMonitor(pairs, cfg.cycle, float(lg.get("window", 30.0)), float(lg.get("max_lag", 5.0)),
+                               float(lg.get("min_lag", 0.5)), float(lg.get("max_ratio", 0.7)),
+                               float(lg.get("min_change", 0.03)))
+        self._delay_reported: set[str] = set()
 
         # ------------------------------------------------ competing hypotheses (docs/eds.md)
         raw = cfg.raw if "hypotheses" in cfg.raw else {**load_eds_config().raw, **cfg.raw}
@@ -445,6 +453,9 @@ class EngineDiagnostics:
             self._failure_events(t, changed, v, ref, events)
         for name, faulty, err in self._act.update(t, actuators, self.imposed):
             self._actuator_event(t, name, faulty, err, events)
+        if self._lag.pairs:
+            for got in self._lag.update(t, v, self._load_change_t):
+                self._lag_event(t, *got, events)
 
         # ------------------------------------------------ steady state, moving average, EC / RD / zones
         if self._state == "imposing" and self._steady.mode is not None and (
@@ -1200,6 +1211,26 @@ class EngineDiagnostics:
                        f"{name}: sensor failure, excessive noise (std {sig[i]:.4g} {SIGNALS[name].unit if name in SIGNALS else ''}, "
                        f"{sig[i] / self._noise_abs[i]:.0f}x its transmitter class): excluded from the diagnosis; "
                        f"{self.knowledge.maintenance(name)}", message=True, classification="sensor_failure", failure="noise")
+
+    def _lag_event(self, t: float, sensor: str, partner: str, tau: float, ratio: float, since: float, events) -> None:
+        """A sensor found reading late on a load change: one detection per cause, no correction."""
+        if not self._lag.significant(tau, ratio):
+            self._delay_reported.discard(sensor)  # reads in time again: a later delay is a new cause
+            return
+        if sensor in self._delay_reported or sensor in self._failed_sensors():
+            return
+        t_from = since - self._lag.max_lag
+        if self._last_action >= t_from or any(d["signal"] == sensor and d["time"] >= t_from for d in self.detections[-20:]):
+            return  # the window holds a correction step or a detected fault of the sensor: its shape is not a delay
+        self._delay_reported.add(sensor)
+        self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "delay",
+                                "deviation": _NAN, "delay": tau, "residual_ratio": ratio, "partner": partner})
+        self._emit(events, t, "EDS", "detection", sensor, "warning",
+                   f"{self._label(sensor)} reads late: it follows the {partner.replace('_', ' ')} {tau:.1f} s behind on the "
+                   f"load change at {since:.0f} s (fit residual {ratio:.2f} of the unshifted one): a slow transmitter "
+                   f"(damping, impulse line) or signal delay; no correction (a delay is not a bias); "
+                   f"{self.knowledge.maintenance(sensor)}", message=True, classification="sensor_abnormality",
+                   failure="delay", delay=tau)
 
     def _actuator_event(self, t: float, name: str, faulty: bool, err: float, events) -> None:
         if faulty:

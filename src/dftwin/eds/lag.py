@@ -1,0 +1,149 @@
+"""Delay of a sensor against a faster partner reading, judged on the load changes.
+
+A sensor that reads late (a damped transmitter, a clogged impulse line, a slow bus) reads right at
+steady state: only a transient shows it. On every load change the EDS records the sensor and a
+partner reading that follows the same physics without the delay (the boost pressure and the
+turbocharger speed: the compressor's pressure ratio is an algebraic function of its speed and
+flow, the charge air receiver adds a few tenths of a second) and fits
+
+    x(t) = a + b y(t - tau) + c y(t - tau)^2
+
+for each ``tau`` from 0 to ``max_lag``. The delay is the ``tau`` of the least residual; it is
+significant when that residual is at most ``max_ratio`` of the residual at ``tau = 0`` (the
+partner explains the sensor much better shifted than not) and ``tau >= min_lag``. Only load
+changes that move the partner by at least ``min_change`` (relative) are judged (see
+``data/eds.toml [lag]`` for the values and where they come from).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+
+def estimate_lag(x, y, dt: float, max_lag: float) -> tuple[float, float] | None:
+    """Lag of ``x`` behind ``y`` and the residual ratio of the best shifted fit.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Samples of the sensor and of its partner at a fixed interval (same length).
+    dt : float
+        Sample interval [s].
+    max_lag : float
+        Largest lag tried [s].
+
+    Returns
+    -------
+    tuple of float or None
+        ``(tau, ratio)``: the lag of the least residual [s] and that residual over the residual
+        at zero lag [-]; None when too few samples (fewer than 20 after the largest lag) or not finite.
+    """
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    k_max = int(round(max_lag / dt))
+    n = x.size - k_max
+    if n < 20 or x.size != y.size or not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        return None
+    xs = x[k_max:]
+    ym, ys = float(y.mean()), float(y.std())
+    if not ys > 0.0:
+        return None
+    z = (y - ym) / ys
+    rss = np.empty(k_max + 1)
+    ones = np.ones(n)
+    for k in range(k_max + 1):
+        zz = z[k_max - k: k_max - k + n]
+        a = np.column_stack((ones, zz, zz * zz))
+        coef = np.linalg.lstsq(a, xs, rcond=None)[0]
+        r = xs - a @ coef
+        rss[k] = float(r @ r)
+    k = int(np.argmin(rss))
+    return k * dt, (float(rss[k] / rss[0]) if rss[0] > 0.0 else 1.0)
+
+
+class LagMonitor:
+    """Collects sensor / partner pairs after each load change and judges their lag.
+
+    Parameters
+    ----------
+    pairs : list of tuple
+        ``(sensor index, partner index, sensor name, partner name)`` in the reading array.
+    cycle : float
+        EDS cycle [s].
+    window : float
+        Time after a load change recorded and judged [s].
+    max_lag, min_lag : float
+        Largest lag tried and smallest lag reported [s].
+    max_ratio : float
+        Largest residual ratio (shifted / unshifted fit) of a significant lag [-].
+    min_change : float
+        Smallest relative range of the partner over the window for a judgement [-].
+    """
+
+    def __init__(self, pairs, cycle: float, window: float, max_lag: float, min_lag: float, max_ratio: float,
+                 min_change: float) -> None:
+        self.pairs = list(pairs)
+        self.cycle = float(cycle)
+        self.window = float(window)
+        self.max_lag = float(max_lag)
+        self.min_lag = float(min_lag)
+        self.max_ratio = float(max_ratio)
+        self.min_change = float(min_change)
+        self._since = math.nan
+        self._rec: list[list[float]] = [[] for _ in self.pairs]
+        self._par: list[list[float]] = [[] for _ in self.pairs]
+        # the last max_lag s before a change belong to the fit: the onset of the change identifies the lag
+        k = int(round(self.max_lag / self.cycle)) + 1
+        self._hist = [deque(maxlen=k) for _ in self.pairs]
+        self._open = False
+
+    def update(self, t: float, v: np.ndarray, load_change_t: float) -> list[tuple[str, str, float, float, float]]:
+        """Record one cycle; returns ``(sensor, partner, tau, ratio, change time)`` of each pair judged now."""
+        if not self.pairs:
+            return []
+        out = []
+        if math.isfinite(load_change_t) and load_change_t != self._since:
+            # a new load change: judge what the last one left, start again from the history before it
+            out = self._judge() if math.isfinite(self._since) else []
+            self._since = load_change_t
+            self._open = True
+            for r, p, h in zip(self._rec, self._par, self._hist):
+                r[:] = [a for a, _ in h]
+                p[:] = [b for _, b in h]
+        for (i, j, _, _), r, p, h in zip(self.pairs, self._rec, self._par, self._hist):
+            a, b = float(v[i]), float(v[j])
+            h.append((a, b))
+            if self._open:
+                r.append(a)
+                p.append(b)
+        if self._open and t - self._since > self.window - 0.5 * self.cycle:
+            out += self._judge()
+        return out
+
+    def _judge(self) -> list[tuple[str, str, float, float, float]]:
+        self._open = False
+        out = []
+        for (_, _, name, partner), r, p in zip(self.pairs, self._rec, self._par):
+            if len(r) < 2:
+                r.clear()
+                p.clear()
+                continue
+            y = np.asarray(p)
+            m = float(np.mean(y))
+            if not (math.isfinite(m) and m != 0.0 and (y.max() - y.min()) / abs(m) >= self.min_change):
+                r.clear()
+                p.clear()
+                continue
+            got = estimate_lag(r, p, self.cycle, self.max_lag)
+            r.clear()
+            p.clear()
+            if got is not None:
+                out.append((name, partner, got[0], got[1], self._since))
+        return out
+
+    def significant(self, tau: float, ratio: float) -> bool:
+        """True when a judged lag is a sensor delay."""
+        return tau >= self.min_lag - 1e-9 and ratio <= self.max_ratio

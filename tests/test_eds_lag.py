@@ -1,0 +1,57 @@
+"""Sensor delay against a partner reading on load changes (dftwin.eds.lag)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dftwin.eds.lag import LagMonitor, estimate_lag
+
+
+def _ramp(t, t0=5.0, tau=3.0):
+    """A first-order response to a step at t0 (the turbocharger speed after a load change) [-]."""
+    return np.where(t < t0, 0.0, 1.0 - np.exp(-(t - t0) / tau))
+
+
+@pytest.mark.parametrize("delay", [0.0, 1.0, 2.5])
+def test_estimate_lag_finds_the_delay(delay):
+    rng = np.random.default_rng(int(delay * 10))
+    t = np.arange(0.0, 30.0, 0.1)
+    y = 14000.0 * (1.0 + 0.1 * _ramp(t)) + 28.0 * rng.standard_normal(t.size)
+    x = 3.0 * (1.0 + 0.2 * _ramp(t - delay)) + 0.012 * rng.standard_normal(t.size)  # boost reading, delayed
+    tau, ratio = estimate_lag(x, y, 0.1, 5.0)
+    if delay == 0.0:
+        assert tau <= 0.3 and ratio > 0.9
+    else:
+        assert tau == pytest.approx(delay, abs=0.3) and ratio < 0.6
+
+
+def test_estimate_lag_refuses_short_or_bad_data():
+    assert estimate_lag(np.ones(30), np.ones(30), 0.1, 5.0) is None          # too short for 5 s of lags
+    assert estimate_lag(np.ones(100), np.ones(100), 0.1, 5.0) is None        # a constant partner
+    x = np.linspace(0, 1, 100)
+    assert estimate_lag(np.where(x > 0.5, np.nan, x), x, 0.1, 5.0) is None   # not finite
+
+
+def test_lag_monitor_judges_once_per_load_change_and_needs_a_change():
+    mon = LagMonitor([(0, 1, "charge_air_pressure", "turbocharger_speed")], 0.1, 30.0, 5.0, 0.5, 0.7, 0.03)
+    out = []
+    for k in range(700):
+        t = round(0.1 * k, 10)
+        ch = 10.0 if t >= 10.0 else math.nan
+        y = 1.0 + 0.1 * float(_ramp(np.array([t]), 10.0)[0])
+        x = 1.0 + 0.2 * float(_ramp(np.array([t - 2.0]), 10.0)[0])
+        out += mon.update(t, np.array([x, y]), ch)
+    assert len(out) == 1
+    name, partner, tau, ratio, since = out[0]
+    assert (name, partner, since) == ("charge_air_pressure", "turbocharger_speed", 10.0)
+    assert tau == pytest.approx(2.0, abs=0.15) and mon.significant(tau, ratio)
+    # a change that hardly moves the partner is not judged
+    mon2 = LagMonitor([(0, 1, "a", "b")], 0.1, 30.0, 5.0, 0.5, 0.7, 0.03)
+    got = []
+    for k in range(700):
+        t = round(0.1 * k, 10)
+        got += mon2.update(t, np.array([1.0 + 1e-3 * math.sin(t), 1.0 + 1e-3 * math.cos(t)]), 10.0 if t >= 10 else math.nan)
+    assert got == []
