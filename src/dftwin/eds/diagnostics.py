@@ -251,6 +251,7 @@ class EngineDiagnostics:
         self._bands = None
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
+        self._first_demand: float | None = None
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
 
@@ -465,6 +466,8 @@ class EngineDiagnostics:
         self._ma.push(v)
         ma = self._ma.mean()
         self._steady.update(t, load, mode, ma[self._key_idx])
+        if self._first_demand is None:
+            self._first_demand = self._steady.demand_since
         if self._steady.restarted:
             self._lev.reset()
             self._win.reset()
@@ -656,12 +659,23 @@ class EngineDiagnostics:
         ep = self._ep
         mode_name = MODE_NAMES.get(self._mode or 1, "diesel")
         since = t - self._steady.demand_since
-        if since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and self._ep.onset is None:
+        # (the start of the EDS on a running engine is not a load change)
+        settling = (since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and not ep.corrected
+                    and self._steady.demand_since != self._first_demand)
+        if settling and ep.onset is None:
             return  # the slow loops (EWG, turbocharger) still settle after a load change: no judgement yet
         dec, act = self._decide(mode_name)
         if dec is None:
             return
         self.last_decision = dec
+        if settling and not dec.isolated:
+            # a deviation while the slow loops still settle (the EWG, the turbocharger and the exhaust
+            # temperatures creep for tens of seconds after the end of a load ramp): only a conclusive
+            # single explanation counts; anything else waits, silently, for the settled engine
+            # (no 'unexplained' warning and no fallback rule on a pattern that is still moving)
+            self._det_since = None
+            self._winner = None
+            return
         if not dec.detected:
             # not significant: no judgement (the episode ends when every parameter is back in its
             # normal band over a whole window, the confirmation of the paper)

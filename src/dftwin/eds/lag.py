@@ -11,7 +11,7 @@ flow, the charge air receiver adds a few tenths of a second) and fits
 for each ``tau`` from 0 to ``max_lag``. The delay is the ``tau`` of the least residual; it is
 significant when that residual is at most ``max_ratio`` of the residual at ``tau = 0`` (the
 partner explains the sensor much better shifted than not) and ``tau >= min_lag``. Only load
-changes that move the partner by at least ``min_change`` (relative) are judged (see
+changes that move both the sensor and the partner by at least ``min_change`` (relative) are judged (see
 ``data/eds.toml [lag]`` for the values and where they come from).
 """
 
@@ -132,8 +132,12 @@ class LagMonitor:
                 p.clear()
                 continue
             y = np.asarray(p)
+            x = np.asarray(r)
             m = float(np.mean(y))
-            if not (math.isfinite(m) and m != 0.0 and (y.max() - y.min()) / abs(m) >= self.min_change):
+            mx = float(np.mean(x))
+            # both readings must move with the change (a flat sensor has no onset to be late with)
+            if not (math.isfinite(m) and m != 0.0 and (y.max() - y.min()) / abs(m) >= self.min_change
+                    and math.isfinite(mx) and mx != 0.0 and (x.max() - x.min()) / abs(mx) >= self.min_change):
                 r.clear()
                 p.clear()
                 continue
