@@ -384,3 +384,32 @@ def test_drift_is_classified_once_and_its_cf_updates_are_bounded(rate):
     assert abs((1 + e_end) * total - 1.0) < abs(e_end)
     assert kinds(ev, "notice") and not kinds(ev, "correction_withdrawn")
     _check_records(eds)
+
+
+# ------------------------------------------------------------------ settling after a load change
+def test_settling_pattern_after_a_load_change_raises_no_unexplained_warning():
+    """A decaying pattern no single sensor explains, right after a load change: nothing said while it settles."""
+    eds = EngineDiagnostics(FakeModel())
+    run(eds, 0, 10, dithered(healthy_readings(2, 75.0)), conditions(2, 75.0))
+
+    def readings(t):
+        f = np.exp(-(t - 10.0) / 12.0)  # slower than the steady window: passes the steady test
+        return healthy_readings(2, 100.0, {"turbocharger_speed": 0.03 * f, "charge_air_mass_flow": 0.035 * f,
+                                           "gas_injection_duration": 0.05 * f, "nox": -0.25 * f, "lambda": 0.04 * f})
+
+    ev = run(eds, 10, 45, dithered(readings), conditions(2, 100.0))
+    assert not kinds(ev, "unexplained") and eds.detections == [] and eds.corrections == []
+
+
+def test_clear_sensor_fault_is_still_isolated_while_the_engine_settles():
+    """Detection power during the settling time: a conclusive single-sensor pattern is acted on."""
+    eng = FakeEngine(mode=2, load=60.0, noise=0.002, seed=11)
+    eds = EngineDiagnostics(FakeModel())
+    eng.run(eds, 0, 10)
+    eng.load = 80.0
+    eng.run(eds, 10, 22)
+    eng.extra = {"turbine_outlet_temperature": 0.04}
+    eng.run(eds, 22, 40)
+    settle = eds.hcfg.settle_after_load_change["gas"]
+    det = [d for d in eds.detections if d["signal"] == "turbine_outlet_temperature"]
+    assert det and det[0]["time"] < 20.0 + settle  # (the ramp ends at 20 s)

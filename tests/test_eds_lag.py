@@ -55,3 +55,18 @@ def test_lag_monitor_judges_once_per_load_change_and_needs_a_change():
         t = round(0.1 * k, 10)
         got += mon2.update(t, np.array([1.0 + 1e-3 * math.sin(t), 1.0 + 1e-3 * math.cos(t)]), 10.0 if t >= 10 else math.nan)
     assert got == []
+
+
+def test_lag_monitor_window_starts_at_the_start_of_a_ramp():
+    """A loading ramp changes the load every cycle: the window starts at its first change only."""
+    mon = LagMonitor([(0, 1, "charge_air_pressure", "turbocharger_speed")], 0.1, 30.0, 5.0, 0.5, 0.7, 0.03)
+    out = []
+    for k in range(900):
+        t = round(0.1 * k, 10)
+        ramp = min(max(t - 10.0, 0.0), 40.0)        # the applied load ramps from 10 s to 50 s
+        ch = 10.0 + round(ramp, 1) if t >= 10.0 and ramp < 40.0 else (50.0 if t >= 50.0 else math.nan)
+        y = 1.0 + 0.003 * ramp
+        x = 1.0 + 0.006 * min(max(t - 1.5 - 10.0, 0.0), 40.0)  # the sensor: 1.5 s late
+        out += mon.update(t, np.array([x, y]), ch)
+    assert len(out) == 1 and out[0][4] == 10.0
+    assert out[0][2] == pytest.approx(1.5, abs=0.15) and mon.significant(out[0][2], out[0][3])

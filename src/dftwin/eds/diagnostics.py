@@ -252,6 +252,7 @@ class EngineDiagnostics:
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
         self._first_demand: float | None = None
+        self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
 
@@ -668,11 +669,11 @@ class EngineDiagnostics:
         if dec is None:
             return
         self.last_decision = dec
-        if settling and not dec.isolated:
+        if settling and not self._settling_conclusive(t, dec):
             # a deviation while the slow loops still settle (the EWG, the turbocharger and the exhaust
-            # temperatures creep for tens of seconds after the end of a load ramp): only a conclusive
-            # single explanation counts; anything else waits, silently, for the settled engine
-            # (no 'unexplained' warning and no fallback rule on a pattern that is still moving)
+            # temperatures creep for tens of seconds after the end of a load ramp): only one sensor whose
+            # fitted error holds still counts; anything else waits, silently, for the settled engine
+            # (no 'unexplained' warning, no fallback rule, no multi-sensor fit on a moving pattern)
             self._det_since = None
             self._winner = None
             return
@@ -736,6 +737,31 @@ class EngineDiagnostics:
                     self._announce_h(t, s, th, sg, dec, events)
         effects = {e.sensor: e for e in self.knowledge.for_mode(self._mode or 1)}
         self._act_on(t, sensors[pick], best.theta[pick], best.sigma[pick], effects.get(sensors[pick]), events)
+
+    def _settling_conclusive(self, t: float, dec) -> bool:
+        """While the engine settles: True when one single-sensor hypothesis wins and its fitted error holds still.
+
+        A sensor bias gives a constant error; a settling engine a decaying pattern, which a sensor (or a
+        set of sensors) may fit for a moment. The winner's size must agree, within
+        max(settle_theta_fraction x |theta|, 3 sigma), with its size ``settle_confirm`` s earlier
+        (eds.toml [settling])."""
+        best = dec.best
+        if not (dec.isolated and best is not None and best.kind == "sensor" and best.theta):
+            self._settle_hist = []
+            return False
+        th, sg = float(best.theta[0]), float(best.sigma[0])
+        hist = self._settle_hist
+        if hist and hist[-1][0] != best.name:
+            hist.clear()
+        hist.append((best.name, t, th))
+        st = self.config.raw.get("settling", {})
+        confirm = float(st.get("confirm", 5.0))
+        frac = float(st.get("theta_fraction", 0.1))
+        old = [x for x in hist if t - x[1] >= confirm - _EPS]
+        if not old:
+            return False
+        del hist[: len(old) - 1]  # keep the latest one old enough and the newer ones
+        return abs(th - old[-1][2]) <= max(frac * abs(th), 3.0 * sg)
 
     def _upstream(self, targets) -> str:
         """The sensor of ``targets`` feeding the most upstream controller (governor, EWG, GVU, none)."""

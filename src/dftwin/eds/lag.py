@@ -99,20 +99,29 @@ class LagMonitor:
         k = int(round(self.max_lag / self.cycle)) + 1
         self._hist = [deque(maxlen=k) for _ in self.pairs]
         self._open = False
+        self._seen = math.nan  # the last load change seen [s]
 
     def update(self, t: float, v: np.ndarray, load_change_t: float) -> list[tuple[str, str, float, float, float]]:
-        """Record one cycle; returns ``(sensor, partner, tau, ratio, change time)`` of each pair judged now."""
+        """Record one cycle; returns ``(sensor, partner, tau, ratio, change time)`` of each pair judged now.
+
+        ``load_change_t`` is the engine time of the last change of the load the EDS sees [s] (the
+        applied load: it changes every cycle of a loading ramp). The window starts at the first
+        change after ``max_lag`` s of constant load and lasts ``window`` s, whatever the ramp does."""
         if not self.pairs:
             return []
         out = []
-        if math.isfinite(load_change_t) and load_change_t != self._since:
-            # a new load change: judge what the last one left, start again from the history before it
-            out = self._judge() if math.isfinite(self._since) else []
-            self._since = load_change_t
-            self._open = True
-            for r, p, h in zip(self._rec, self._par, self._hist):
-                r[:] = [a for a, _ in h]
-                p[:] = [b for _, b in h]
+        if math.isfinite(load_change_t) and load_change_t != self._seen:
+            # the load moves: a new change when it was still for max_lag s before (the start of a
+            # ramp, whose onset identifies the lag); later cycles of the same ramp continue it
+            quiet_before = not math.isfinite(self._seen) or load_change_t - self._seen > self.max_lag
+            self._seen = load_change_t
+            if quiet_before:
+                out = self._judge() if self._open else []
+                self._since = load_change_t
+                self._open = True
+                for r, p, h in zip(self._rec, self._par, self._hist):
+                    r[:] = [a for a, _ in h]
+                    p[:] = [b for _, b in h]
         for (i, j, _, _), r, p, h in zip(self.pairs, self._rec, self._par, self._hist):
             a, b = float(v[i]), float(v[j])
             h.append((a, b))
