@@ -14,10 +14,15 @@ interconnected with it (section "Unified Engine Controls (UEC) system").
    is (nearly) fully open, or manifold pressure not above the charge air
    pressure plus a margin (no gas can enter the cylinders);
 4. ``gas_pressure_high``: manifold pressure above its setpoint by a limit;
-5. ``gas_leak``: the engine-room gas detector (:func:`gas_detector_lel`)
-   above its % LEL limit;
+5. ``gas_leak``: the gas detector in the ventilation outlet of the
+   double-walled gas pipe (:mod:`dftwin.safety.gas_detection`; without its
+   reading, the engine-room dilution model :func:`gas_detector_lel`) above
+   its % LEL limit (IGF Code: 40 % LEL);
 6. ``lambda_low`` / ``lambda_high``: air-fuel equivalence ratio outside its
-   safe window (knock / misfire).
+   safe window (knock / misfire);
+7. ``gas_valve_fault``: the ECS's actuator watch reports that a gas
+   admission valve or the GVU control valve does not follow its command
+   (gas dosing or gas pressure control lost).
 
 Each condition must hold without interruption for its delay. The first that
 does requests a gas trip: one event, ``trip_requested`` set and latched.
@@ -27,7 +32,7 @@ Thresholds: ``data/ess.toml`` (:class:`dftwin.safety.limits.EssConfig`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 
 from dftwin.safety.limits import EssConfig, load_ess_config
@@ -104,8 +109,11 @@ class GasSafety:
 
     CONDITIONS: tuple[str, ...] = (
         "sensor_failure", "gas_pressure_low", "gvu_supply_loss", "charge_air_margin",
-        "gas_pressure_high", "gas_leak", "lambda_low", "lambda_high",
+        "gas_pressure_high", "gas_leak", "lambda_low", "lambda_high", "gas_valve_fault",
     )  # fmt: skip
+
+    #: Actuators whose command-following fault is a gas trip.
+    GAS_VALVES: tuple[str, ...] = ("gas_admission_valve", "gvu_valve")
 
     def __init__(self, config: EssConfig | str | Path | None = None) -> None:
         if config is None:
@@ -123,11 +131,12 @@ class GasSafety:
             "gas_leak": c.leak_delay,
             "lambda_low": c.lambda_delay,
             "lambda_high": c.lambda_delay,
+            "gas_valve_fault": c.valve_fault_delay,
         }
         self._signal = {
             "sensor_failure": P_GAS, "gas_pressure_low": P_GAS, "gvu_supply_loss": P_GAS,
             "charge_air_margin": P_GAS, "gas_pressure_high": P_GAS, "gas_leak": "gas_leak",
-            "lambda_low": LAMBDA, "lambda_high": LAMBDA,
+            "lambda_low": LAMBDA, "lambda_high": LAMBDA, "gas_valve_fault": "gas_admission_valve",
         }  # fmt: skip
         rng = SIGNALS[P_GAS].range
         self._p_gas_low = rng[0] if rng is not None else float("-inf")
@@ -150,6 +159,8 @@ class GasSafety:
         setpoints: Mapping[str, float],
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
+        lel: float | None = None,
+        valve_faults: Collection[str] = (),
     ) -> dict[str, str | None]:
         """Which trip conditions hold now, without delays.
 
@@ -167,6 +178,16 @@ class GasSafety:
         load : float, optional
             Demanded load [% of MCR]; limits the lambda window to its load
             range when given.
+        lel : float, optional
+            Reading of the gas detector in the ventilation outlet of the
+            double-walled gas pipe [% LEL]
+            (:class:`dftwin.safety.gas_detection.AnnularSpaceGasDetector`);
+            None: the engine-room dilution model :func:`gas_detector_lel` of
+            ``gas_leak_kg_s``.
+        valve_faults : collection of str, optional
+            Actuators the ECS's actuator watch reports as not following their
+            command; a gas admission valve or the GVU valve among them holds
+            ``gas_valve_fault``.
 
         Returns
         -------
@@ -206,11 +227,14 @@ class GasSafety:
                     f"GVU supply loss: gas manifold pressure {p:.3f} bar not above charge air pressure "
                     f"{pa:.3f} bar + {c.charge_air_margin:g} bar"
                 )
-        if gas_leak_kg_s > 0.0:
-            lel = gas_detector_lel(gas_leak_kg_s, c)
-            if lel > c.lel_limit:
+        if lel is not None:
+            if lel == lel and lel > c.lel_limit:
+                out["gas_leak"] = f"gas leak: double-walled gas pipe detector {lel:.1f} % LEL > {c.lel_limit:g} % LEL"
+        elif gas_leak_kg_s > 0.0:
+            room = gas_detector_lel(gas_leak_kg_s, c)
+            if room > c.lel_limit:
                 out["gas_leak"] = (
-                    f"gas leak: detector {lel:.1f} % LEL > {c.lel_limit:g} % LEL (leak {gas_leak_kg_s:.3g} kg/s)"
+                    f"gas leak: detector {room:.1f} % LEL > {c.lel_limit:g} % LEL (leak {gas_leak_kg_s:.3g} kg/s)"
                 )
         lam = measured.get(LAMBDA)
         lam_on = load is None or c.lambda_load_range is None or (
@@ -221,6 +245,10 @@ class GasSafety:
                 out["lambda_low"] = f"lambda {lam:.3f} below {c.lambda_low:g} (knock risk)"
             elif lam > c.lambda_high:
                 out["lambda_high"] = f"lambda {lam:.3f} above {c.lambda_high:g} (misfire risk)"
+        bad = [v for v in self.GAS_VALVES if v in valve_faults]
+        if bad:
+            out["gas_valve_fault"] = (f"{' and '.join(b.replace('_', ' ') for b in bad)} not following its command "
+                                      "(actuator fault): gas dosing / gas pressure control lost")
         return out
 
     def update(
@@ -232,6 +260,8 @@ class GasSafety:
         setpoints: Mapping[str, float],
         gas_leak_kg_s: float = 0.0,
         load: float | None = None,
+        lel: float | None = None,
+        valve_faults: Collection[str] = (),
     ) -> list[dict]:
         """Evaluate the gas-safety conditions at engine time ``t``.
 
@@ -250,6 +280,10 @@ class GasSafety:
             Gas leak rate into the engine room [kg/s] (from the FOS).
         load : float, optional
             Demanded load [% of MCR] (lambda window load range).
+        lel : float, optional
+            Gas detector reading [% LEL] (see :meth:`conditions`).
+        valve_faults : collection of str, optional
+            Actuators not following their command (see :meth:`conditions`).
 
         Returns
         -------
@@ -268,7 +302,7 @@ class GasSafety:
             for k in self._since:
                 self._since[k] = None
             return []
-        now = self.conditions(measured, setpoints, gas_leak_kg_s, load)
+        now = self.conditions(measured, setpoints, gas_leak_kg_s, load, lel, valve_faults)
         hit: str | None = None
         for name in self.CONDITIONS:
             reason = now[name]
@@ -285,8 +319,11 @@ class GasSafety:
         self.trip_requested = True
         self.trip_reason = reason
         self.trip_condition = hit
+        signal = self._signal[hit]
+        if hit == "gas_valve_fault":
+            signal = next(v for v in self.GAS_VALVES if v in valve_faults)
         ev = dict(
-            time=t, source="ESS", kind="gas_trip", signal=self._signal[hit], severity="alarm",
+            time=t, source="ESS", kind="gas_trip", signal=signal, severity="alarm",
             message=f"ESS {reason}", condition=hit,
         )  # fmt: skip
         self.log.append(ev)
