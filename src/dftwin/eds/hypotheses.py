@@ -236,9 +236,6 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         return th, sg, j
 
     order = sorted(range(len(singles)), key=lambda i: singles[i].score)
-    members = [order[0]]
-    thetas = [singles[order[0]].theta[0]]
-    j_set = singles[order[0]].cost
 
     def consistent(mem: list[int], ths: list[float]) -> bool:
         """The set's own cost, with the signatures' error, within the chi-square quantile."""
@@ -255,39 +252,54 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
 
     # sensor faults on top of the first explanation: sensors on a sensor, or sensors on ONE degradation
     # (a sensor fault while the engine degrades; the degradation and the sensor sizes fitted together)
-    first_kind = singles[order[0]].kind
-    grow = first_kind in ("sensor", "degradation")
-    while grow and sum(1 for m in members if singles[m].kind == "sensor") < cfg.max_faults:
-        has_deg = any(singles[m].kind == "degradation" for m in members)
-        base = rw.copy()
-        for m, t in zip(members, thetas):
-            base -= _response(wh[m][0], wh[m][1], t)
-        cand = []
-        for i, f in enumerate(singles):
-            if i in members:
-                continue
-            if not ((f.kind == "sensor" and f.targets[0] not in cfg.single_only)
-                    or (f.kind == "degradation" and not has_deg)):
-                continue
-            th, j, _ = segment_fit(base, *wh[i])
-            cand.append((j, i, th))
-        if not cand:
-            break
-        _, i_add, th_add = min(cand)
-        th_new, _, j_new = refit(members + [i_add], thetas + [th_add])
-        new = members + [i_add]
-        sens = [abs(x) for x, m in zip(th_new, new) if singles[m].kind == "sensor"]
-        if j_set - j_new - extra < cfg.margin or (sens and min(sens) < cfg.min_size):
-            break  # each member must lower D by the margin and be a fault of reportable size
-        if any(singles[m].kind == "degradation" for m in new) and (consistent(members, thetas)
-                                                                  or not consistent(new, th_new)):
-            # a sensor beside a degradation only when the degradation alone cannot explain the
-            # pattern (within the signatures' error) and the two together can: a degradation's
-            # own signature mismatch must never be absorbed as a CF on a healthy sensor
-            break
-        members = new
-        thetas = th_new
-        j_set = j_new
+    def grow(start: int) -> tuple[list[int], list[float], float]:
+        members = [start]
+        thetas = [singles[start].theta[0]]
+        j_set = singles[start].cost
+        if singles[start].kind not in ("sensor", "degradation"):
+            return members, thetas, j_set
+        while sum(1 for m in members if singles[m].kind == "sensor") < cfg.max_faults:
+            has_deg = any(singles[m].kind == "degradation" for m in members)
+            base = rw.copy()
+            for m, t in zip(members, thetas):
+                base -= _response(wh[m][0], wh[m][1], t)
+            cand = []
+            for i, f in enumerate(singles):
+                if i in members:
+                    continue
+                if not ((f.kind == "sensor" and f.targets[0] not in cfg.single_only)
+                        or (f.kind == "degradation" and not has_deg)):
+                    continue
+                th, j, _ = segment_fit(base, *wh[i])
+                cand.append((j, i, th))
+            if not cand:
+                break
+            _, i_add, th_add = min(cand)
+            th_new, _, j_new = refit(members + [i_add], thetas + [th_add])
+            new = members + [i_add]
+            sens = [abs(x) for x, m in zip(th_new, new) if singles[m].kind == "sensor"]
+            if j_set - j_new - extra < cfg.margin or (sens and min(sens) < cfg.min_size):
+                break  # each member must lower D by the margin and be a fault of reportable size
+            if any(singles[m].kind == "degradation" for m in new) and (consistent(members, thetas)
+                                                                      or not consistent(new, th_new)):
+                # a sensor beside a degradation only when the degradation alone cannot explain the
+                # pattern (within the signatures' error) and the two together can: a degradation's
+                # own signature mismatch must never be absorbed as a CF on a healthy sensor
+                break
+            members, thetas, j_set = new, th_new, j_new
+        return members, thetas, j_set
+
+    def set_score(mem: list[int], j: float) -> float:
+        return j + priors.get(singles[mem[0]].kind, 0.0) + extra * (len(mem) - 1)
+
+    members, thetas, j_set = grow(order[0])
+    if not consistent(members, thetas):
+        # the greedy start may be the wrong component (a sensor fault distorts the pattern): start
+        # from every degradation too and keep the lowest-cost set that explains the residuals
+        tries = [(members, thetas, j_set)] + [grow(i) for i in order[1:] if singles[i].kind == "degradation"]
+        ok = [tr for tr in tries if len(tr[0]) > 1 and consistent(tr[0], tr[1])]
+        if ok:
+            members, thetas, j_set = min(ok, key=lambda tr: set_score(tr[0], tr[2]))
     thetas, sigmas, j_set = refit(members, thetas)
     kinds = {singles[m].kind for m in members}
     kind = (singles[members[0]].kind if len(members) == 1
