@@ -269,6 +269,43 @@ class EngineTwin:
             prev = cur
         return False
 
+    def select(self, index) -> None:
+        """Keep only the engines ``index`` of the batch, in that order (a batch twin only).
+
+        Every per-engine state follows (plant state, controller integrators, filters and
+        derivative states, conditions, load, mode, health, the last outputs and commands), so
+        each kept engine goes on exactly as it would have in the full batch: a batch whose
+        engines settle at different times can drop the settled ones and run on cheaper.
+
+        Parameters
+        ----------
+        index : sequence of int
+            Positions in the current batch.
+        """
+        if self.scalar:
+            raise ValueError("select: a single-engine twin has no batch to select from")
+        index = np.asarray(index, dtype=int)
+        n = self.batch
+
+        def take(v):
+            return v[..., index] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[-1] == n else v
+
+        self.points = [self.points[i] for i in index]
+        self._x = self._x[:, index]
+        for f in dataclasses.fields(self.conditions):
+            setattr(self.conditions, f.name, take(getattr(self.conditions, f.name)))
+        self.gas_mode, self.load = take(self.gas_mode), take(self.load)
+        self.fuel_on, self.gas_leak = take(self.fuel_on), take(self.gas_leak)
+        self.outputs = {k: take(v) for k, v in self.outputs.items()}
+        for name in ("commands", "ecs_commands"):
+            c = getattr(self, name, None)
+            if c is not None:
+                setattr(self, name, dataclasses.replace(c, **{f.name: take(getattr(c, f.name)) for f in dataclasses.fields(c)}))
+        health = self.plant.health
+        self.plant.health = dataclasses.replace(health, **{f.name: take(getattr(health, f.name)) for f in dataclasses.fields(health)})
+        self.ecs.select(index)
+        self.batch = len(index)
+
     # ------------------------------------------------------------------ snapshots
     def _pids(self):
         e = self.ecs

@@ -66,6 +66,23 @@ class EngineControlSystem:
         self.waste_gate.pid.reset(np.where(gas_mode, self.waste_gate.to_area(np.asarray(ewg_opening, float)), 0.0), 0.0)
         self.gvu.pid.reset(np.where(gas_mode, gvu_opening, 0.0), 0.0)
 
+    def select(self, index) -> None:
+        """Keep the engines ``index`` of the batch (in that order): every controller state follows.
+
+        Used by :meth:`dftwin.twin.EngineTwin.select` (array namespace only).
+        """
+        index = np.asarray(index, dtype=int)
+        n = self.batch
+        for pid in (*self.governor.pid.values(), self.waste_gate.pid, self.gvu.pid):
+            pid.select(index)
+        filt = self.governor._speed_filtered
+        for mode, v in filt.items():
+            if isinstance(v, np.ndarray) and v.shape == (n,):
+                filt[mode] = v[index]
+        if isinstance(self.waste_gate.imposed, np.ndarray) and self.waste_gate.imposed.shape == (n,):
+            self.waste_gate.imposed = self.waste_gate.imposed[index]
+        self.batch = len(index)
+
     def update(self, readings: dict, load, gas_mode, dt: float) -> EcsCommands:
         """One control step.
 

@@ -55,6 +55,15 @@ class PID:
             self.prev_error = _as(self.xp, error, self.batch)
             self._primed = True
 
+    def select(self, index) -> None:
+        """Keep the loops ``index`` of the batch (array namespace only): every state follows."""
+        index = np.asarray(index, dtype=int)
+        for name in ("integral", "d_state", "prev_error", "low", "high"):
+            v = getattr(self, name)
+            if isinstance(v, np.ndarray) and v.shape == (self.batch,):
+                setattr(self, name, v[index])
+        self.batch = len(index)
+
     def update(self, error, dt: float, high=None, low=None):
         """Advance one step of ``dt`` [s] with ``error``; return the output."""
         xp = self.xp

@@ -22,9 +22,10 @@ import numpy as np
 import pandas as pd
 
 from dftwin.ddmodel.bands import ErrorBands
-from dftwin.ddmodel.doe import ENVELOPE_SAMPLES, condition_points, corner_points, envelope_points, heldout_points, run_doe
+from dftwin.ddmodel.doe import (ENVELOPE_SAMPLES, condition_points, corner_points, envelope_points, heldout_points,
+                                run_doe, run_doe_sets)
 from dftwin.ddmodel.surface import rel_errors
-from dftwin.signals import MODE_NAMES
+from dftwin.signals import MODE_NAMES, MODES
 
 #: Accuracy targets of issue #14 [%]: max error 0.2 % aimed (0.5 % required), NOx 1 %.
 TARGET_PCT = {"default": 0.2, "nox": 0.5}
@@ -76,23 +77,41 @@ def run_default_design(seed: int = 0, workers: int = 2, rounds: int = 6, per_rou
     t0 = time.perf_counter()
     samples = dict(ENVELOPE_SAMPLES, **(samples or {}))
     pts = envelope_points(seed=seed) if base_points is None else list(base_points)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xADA]))
+    # load levels per mode of the design so far: the levels the load-slice model is fitted on
+    levels: dict[int, set] = {}
+    for p in pts:
+        levels.setdefault(MODES[p.mode], set()).add(float(p.load))
+
+    def validation_sample():
+        """3 random points inside every load interval of each mode (draws from ``rng``)."""
+        vpts, where = [], []
+        for m in sorted(levels):
+            lv = np.unique(np.array(sorted(levels[m]), dtype=float))
+            for i in range(len(lv) - 1):
+                for ld in rng.uniform(lv[i], lv[i + 1], 3):
+                    vpts += condition_points(MODE_NAMES[m], [float(ld)], 1, seed=int(rng.integers(1 << 30)), sampler="random")
+                    where.append((m, i))
+        return vpts, where
+
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
-        df = run_doe(pts, workers=workers, progress=progress, executor=ex)
+        # Each round's validation sample depends only on the design's load levels, known as soon
+        # as the round before has chosen its new levels: it is solved together with those new
+        # levels (and the first one with the envelope design), one parallel run per round. The
+        # random draws come in the same order as when solved one after the other.
+        if rounds > 0:
+            vpts, where = validation_sample()
+            df, val = run_doe_sets([pts, vpts], workers=workers, progress=progress, executor=ex)
+        else:
+            df = run_doe(pts, workers=workers, progress=progress, executor=ex)
         info: dict = {"n_base": int(len(df)), "added_loads": [], "validation_rows": 0}
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xADA]))
         for _round in range(rounds):
             kw = {} if degree is None else {"degree": degree}
             model = train_slice_model(df, **kw)
-            vpts, where = [], []
             for m in model.modes:
-                mode = MODE_NAMES[m]
-                lv = model.surface(m).loads
-                for i in range(len(lv) - 1):
-                    for ld in rng.uniform(lv[i], lv[i + 1], 3):
-                        vpts += condition_points(mode, [float(ld)], 1, seed=int(rng.integers(1 << 30)), sampler="random")
-                        where.append((m, i))
-            val = run_doe(vpts, workers=workers, progress=False, executor=ex)
+                if not np.array_equal(model.surface(m).loads, np.unique(np.array(sorted(levels[m]), dtype=float))):
+                    raise RuntimeError(f"adaptive DoE: mode {m} load levels of the model differ from the design's")
             info["validation_rows"] += len(val)
             pred = model.predict(val)
             outs = [o for o in model.outputs]
@@ -115,7 +134,14 @@ def run_default_design(seed: int = 0, workers: int = 2, rounds: int = 6, per_rou
             info["added_loads"].append(added)
             if not new:
                 break
-            df = pd.concat([df, run_doe(new, workers=workers, progress=False, executor=ex)], ignore_index=True)
+            for p in new:
+                levels.setdefault(MODES[p.mode], set()).add(float(p.load))
+            if _round + 1 < rounds:
+                vpts, where = validation_sample()
+                added_df, val = run_doe_sets([new, vpts], workers=workers, progress=False, executor=ex)
+            else:
+                added_df = run_doe(new, workers=workers, progress=False, executor=ex)
+            df = pd.concat([df, added_df], ignore_index=True)
     finally:
         if ex is not None:
             ex.shutdown()

@@ -218,6 +218,12 @@ SETTLE_WINDOW = 2.0  # s
 AVERAGE_TIME = 12.0
 
 
+#: Largest number of operating points one twin advances at once: several DoE batches share a
+#: twin (numpy's per-call cost is paid once for all of them), each still judged and stopped on
+#: its own (:func:`_solve_batches`).
+TWIN_POINTS = 2560
+
+
 def _solve(points: list[OperatingPoint]) -> dict[str, np.ndarray]:
     """Settle one batch on the twin; per point: settled values, or the mean of a limit cycle.
 
@@ -225,11 +231,28 @@ def _solve(points: list[OperatingPoint]) -> dict[str, np.ndarray]:
     ``oscillation`` (largest relative peak-to-peak of a monitored output over the averaging
     time, 0 for settled points) [-].
     """
+    return _solve_batches([points])[0]
+
+
+def _solve_batches(batches: list[list[OperatingPoint]]) -> list[dict[str, np.ndarray]]:
+    """Settle several batches in one twin, each exactly as if it were solved alone.
+
+    A batch stops when all its points are steady (the criterion of ``SETTLE_*``) or at
+    ``SETTLE_MAX_TIME``, when its unsettled points are averaged over ``AVERAGE_TIME``; the
+    engines of a finished batch leave the twin (:meth:`dftwin.twin.EngineTwin.select`). Every
+    engine of the twin evolves independently of the others, so the values are those of
+    :func:`_solve` on each batch.
+
+    Returns
+    -------
+    list of dict
+        One :func:`_solve` result per batch.
+    """
     from ..twin import EngineTwin
     from ..uds.warm_start import warm_start
 
     keys = [*MONITORED, "engine_speed"]
-    twin = EngineTwin(points)
+    twin = EngineTwin([p for b in batches for p in b])
     warm_start(twin)
     steps = max(int(round(SETTLE_WINDOW / twin.dt)), 1)
     t_end = twin.time + SETTLE_MAX_TIME
@@ -237,25 +260,58 @@ def _solve(points: list[OperatingPoint]) -> dict[str, np.ndarray]:
     def now():
         return np.array([np.asarray(twin.outputs[k], dtype=float).reshape(-1) for k in keys])
 
-    prev = None
-    ok = np.zeros(twin.batch, dtype=bool)
+    sizes = [len(b) for b in batches]
+    active = [i for i, n in enumerate(sizes) if n]  # batches still in the twin, in column order
+    prev: dict[int, np.ndarray | None] = {i: None for i in active}
+    ok = {i: np.zeros(sizes[i], dtype=bool) for i in range(len(batches))}
+    last = {i: None for i in range(len(batches))}
+    results: list[dict | None] = [None] * len(batches)
+
+    def columns():
+        out, c = {}, 0
+        for i in active:
+            out[i] = slice(c, c + sizes[i])
+            c += sizes[i]
+        return out
+
+    def finish(i, values, osc):
+        out = {k: values[j] for j, k in enumerate(keys)}
+        out["converged"] = ok[i]
+        out["oscillation"] = osc
+        results[i] = out
+
+    cols = columns()
     cur = now()
-    while twin.time < t_end:
+    for i in active:
+        last[i] = cur[:, cols[i]]
+    while twin.time < t_end and active:
         for _ in range(steps):
             twin.step()
         cur = now()
-        if prev is not None:
-            ok = np.all(np.abs(cur - prev) / np.maximum(np.abs(cur), 1.0) < SETTLE_TOLERANCE, axis=0)
-            if ok.all():
-                break
-        prev = cur
-    values = cur.copy()
-    osc = np.zeros(twin.batch)
-    if not ok.all():
+        done = []
+        for i in active:
+            c = cur[:, cols[i]]
+            last[i] = c
+            if prev[i] is not None:
+                ok[i] = np.all(np.abs(c - prev[i]) / np.maximum(np.abs(c), 1.0) < SETTLE_TOLERANCE, axis=0)
+                if ok[i].all():
+                    finish(i, c.copy(), np.zeros(sizes[i]))
+                    done.append(i)
+                    continue
+            prev[i] = c
+        if done:
+            keep = np.concatenate([np.arange(cols[i].start, cols[i].stop) for i in active if i not in done] or [np.zeros(0, int)])
+            active = [i for i in active if i not in done]
+            if active:
+                twin.select(keep)
+                cols = columns()
+    if active:  # still moving at SETTLE_MAX_TIME: the limit cycle's mean
+        values = {i: last[i].copy() for i in active}
+        base = np.concatenate([values[i] for i in active], axis=1)
         n = max(int(round(AVERAGE_TIME / twin.dt)), 1)
-        acc = np.zeros_like(cur)
-        lo = cur.copy()
-        hi = cur.copy()
+        acc = np.zeros_like(base)
+        lo = base.copy()
+        hi = base.copy()
         for _ in range(n):
             twin.step()
             v = now()
@@ -263,13 +319,19 @@ def _solve(points: list[OperatingPoint]) -> dict[str, np.ndarray]:
             np.minimum(lo, v, out=lo)
             np.maximum(hi, v, out=hi)
         mean = acc / n
-        values[:, ~ok] = mean[:, ~ok]
         rel = (hi - lo) / np.maximum(np.abs(mean), 1.0)
-        osc[~ok] = rel[: len(MONITORED), ~ok].max(axis=0)
-    out = {k: values[i] for i, k in enumerate(keys)}
-    out["converged"] = ok
-    out["oscillation"] = osc
-    return out
+        for i in active:
+            nok = ~ok[i]
+            val = values[i]
+            m, r = mean[:, cols[i]], rel[:, cols[i]]
+            val[:, nok] = m[:, nok]
+            osc = np.zeros(sizes[i])
+            osc[nok] = r[: len(MONITORED), nok].max(axis=0)
+            finish(i, val, osc)
+    for i, n in enumerate(sizes):
+        if not n:
+            results[i] = {**{k: np.zeros(0) for k in keys}, "converged": np.zeros(0, bool), "oscillation": np.zeros(0)}
+    return results  # type: ignore[return-value]
 
 
 def design_points(design: str = "default", seed: int = 0) -> list[OperatingPoint]:
@@ -308,7 +370,9 @@ def run_doe(points: list[OperatingPoint] | None = None, workers: int = 1, batch:
     workers : int
         Worker processes (1: in this process).
     batch : int
-        Operating points per twin batch.
+        Operating points per batch: the points of a batch are settled together and stop together
+        (their values depend on it, at the level of the settling tolerance); several batches
+        share one twin (:data:`TWIN_POINTS`) and are still stopped batch by batch.
     progress : bool
         Show a progress bar over batches.
 
@@ -320,39 +384,90 @@ def run_doe(points: list[OperatingPoint] | None = None, workers: int = 1, batch:
         ``oscillation`` (relative peak-to-peak of the limit cycle a point that did not settle
         was averaged over, else 0) [-].
     """
+    pts = design_points(design, seed) if points is None else list(points)
+    return run_doe_sets([pts], workers=workers, batch=batch, progress=progress, executor=executor)[0]
+
+
+def run_doe_sets(point_sets: list[list[OperatingPoint]], workers: int = 1, batch: int = 160, progress: bool = True,
+                 executor=None) -> list[pd.DataFrame]:
+    """Several DoEs in one parallel run: each set gives the frame :func:`run_doe` would give it.
+
+    Every set is cut into its own batches of ``batch`` points (as :func:`run_doe` cuts it), and
+    all the batches are spread over the workers together: small sets (a validation sample and
+    the points an adaptive step adds) do not wait for each other.
+
+    Parameters
+    ----------
+    point_sets : list of list of OperatingPoint
+        The experiments of each DoE.
+    workers, batch, progress, executor
+        As :func:`run_doe`.
+
+    Returns
+    -------
+    list of DataFrame
+        One :func:`run_doe` frame per set.
+    """
     from tqdm import tqdm
 
-    pts = design_points(design, seed) if points is None else list(points)
-    chunks = [pts[i:i + batch] for i in range(0, len(pts), batch)]
+    sets = [list(p) for p in point_sets]
+    chunks, owner = [], []
+    for k, pts in enumerate(sets):
+        for i in range(0, len(pts), batch):
+            chunks.append(pts[i:i + batch])
+            owner.append(k)
     results: list[dict] = [None] * len(chunks)  # type: ignore[list-item]
-    bar = tqdm(total=len(pts), desc="DoE", unit="exp", disable=not progress)
+    groups = _groups(len(chunks), batch, 1 if executor is None and workers <= 1 else max(int(workers), 1))
+    bar = tqdm(total=sum(len(p) for p in sets), desc="DoE", unit="exp", disable=not progress)
+
+    def store(group, solved):
+        for i, r in zip(group, solved):
+            results[i] = r
+            bar.update(len(chunks[i]))
+
     if executor is None and workers <= 1:
-        for i, ch in enumerate(chunks):
-            results[i] = _solve(ch)
-            bar.update(len(ch))
+        for g in groups:
+            store(g, _solve_batches([chunks[i] for i in g]))
     else:
         from concurrent.futures import as_completed
 
         ex = executor or ProcessPoolExecutor(max_workers=workers)
         try:
-            futs = {ex.submit(_solve, ch): i for i, ch in enumerate(chunks)}
+            futs = {ex.submit(_solve_batches, [chunks[i] for i in g]): g for g in groups}
             for f in as_completed(futs):
-                i = futs[f]
-                results[i] = f.result()
-                bar.update(len(chunks[i]))
+                store(futs[f], f.result())
         finally:
             if executor is None:
                 ex.shutdown()
     bar.close()
+    return [_frame(pts, [r for r, o in zip(results, owner) if o == k]) for k, pts in enumerate(sets)]
+
+
+def _frame(pts: list[OperatingPoint], results: list[dict]) -> pd.DataFrame:
+    """The DoE table of ``pts`` from the solved batches (in order)."""
     rows = {c: [] for c in CONDITIONS}
     for p in pts:
         for c in CONDITIONS:
             rows[c].append(MODES[p.mode] if c == "mode" else getattr(p, c))
     df = pd.DataFrame(rows)
     for k in (*MONITORED, "engine_speed", "converged", "oscillation"):
-        df[k] = np.concatenate([r[k] for r in results])
+        df[k] = np.concatenate([r[k] for r in results]) if results else np.zeros(0)
     df["mode"] = df["mode"].astype(int)
     return df
+
+
+def _groups(n_batches: int, batch: int, workers: int) -> list[list[int]]:
+    """Batches per twin: as few twins as :data:`TWIN_POINTS` allows, a multiple of ``workers``.
+
+    Batches are dealt out in turn, so neighbouring batches (similar loads, similar settling
+    times, e.g. the low-load limit cycles) go to different workers.
+    """
+    if n_batches == 0:
+        return []
+    per_twin = max(TWIN_POINTS // max(batch, 1), 1)
+    n = max(-(-n_batches // per_twin), 1)
+    n = min(-(-n // workers) * workers, n_batches)
+    return [list(range(k, n_batches, n)) for k in range(n)]
 
 
 def write_doe(df: pd.DataFrame, path: str | Path) -> Path:

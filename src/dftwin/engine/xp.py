@@ -45,8 +45,14 @@ def _s_not(v):
     return not v
 
 
+def _np_clip(v, lo, hi):
+    # what np.clip computes (its documented equivalent), without its Python-level dispatch
+    # (~5 us a call, dozens of calls per batch step)
+    return np.minimum(np.maximum(v, lo), hi)
+
+
 NUMPY = SimpleNamespace(
-    where=np.where, maximum=np.maximum, minimum=np.minimum, clip=np.clip, exp=np.exp, sqrt=np.sqrt,
+    where=np.where, maximum=np.maximum, minimum=np.minimum, clip=_np_clip, exp=np.exp, sqrt=np.sqrt,
     interp=np.interp, isnan=np.isnan, logical_not=np.logical_not, scalar=False,
 )
 
