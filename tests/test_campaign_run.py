@@ -145,7 +145,7 @@ def test_table_of_a_real_run_fits_the_console():
     assert max(len(line) for line in text.splitlines()) <= TABLE_WIDTH
 
 
-def _dies_once(case, dt=None, *, marker):
+def _dies_once(case, dt=None, engine=None, *, marker):
     """Stand-in of run_case: the first call kills its worker process, later calls return a row."""
     import os
 

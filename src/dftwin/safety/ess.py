@@ -43,14 +43,16 @@ P_AIR = "charge_air_pressure"
 GVU_POS = "gvu_valve_position"
 LAMBDA = "lambda"
 
-_default_config: EssConfig | None = None
+_default_config: dict[str, EssConfig] = {}  # per ESS file of the engine in force (dftwin.engines)
 
 
 def _default() -> EssConfig:
-    global _default_config
-    if _default_config is None:
-        _default_config = load_ess_config()
-    return _default_config
+    from ..engines import active
+
+    key = str(active().ess)
+    if key not in _default_config:
+        _default_config[key] = load_ess_config()
+    return _default_config[key]
 
 
 def gas_detector_lel(leak_kg_s, config: EssConfig | None = None):

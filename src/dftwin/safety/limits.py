@@ -449,7 +449,7 @@ _GAS_FIELDS: dict[tuple[str, str], str] = {
 _GAS_POSITIVE = {"annular_volume", "air_changes_per_hour", "gas_density", "lel", "detector_time_constant",
                  "detector_range", "balance_window", "balance_absolute"}
 
-_gas_cache: GasDetectionConfig | None = None
+_gas_cache: dict[str, GasDetectionConfig] = {}  # per ESS file of the engine in force
 
 
 def load_gas_detection_config(path: str | Path | None = None) -> GasDetectionConfig:
@@ -470,9 +470,12 @@ def load_gas_detection_config(path: str | Path | None = None) -> GasDetectionCon
         A missing key, a number without a source, a value out of range, or an
         alarm level not below the ESS trip level.
     """
-    global _gas_cache
-    if path is None and _gas_cache is not None:
-        return _gas_cache
+    if path is None:
+        from ..engines import active
+
+        key = str(active().ess)
+        if key in _gas_cache:
+            return _gas_cache[key]
     raw, where = _read(path, "ess.toml")
     values: dict[str, float] = {}
     sources: dict[str, str] = {}
@@ -498,5 +501,5 @@ def load_gas_detection_config(path: str | Path | None = None) -> GasDetectionCon
         raise DftwinInputError(f"{where}: [gas_leak] alarm_lel must be below lel_limit ({trip:g} % LEL)")
     cfg = GasDetectionConfig(**values, source=sources)
     if path is None:
-        _gas_cache = cfg
+        _gas_cache[key] = cfg
     return cfg
