@@ -260,10 +260,14 @@ def test_6l_ships_its_own_reference_model():
         model = load_default_model()
         assert model.training.get("engine") == "6L50DF"
         metrics = json.loads((ds.model / "metrics.json").read_text())
-    # held-out error of the shipped model over 25-100 % load, every parameter and mode [%]
-    worst = max(v["max_pct_25_100"] for per_mode in metrics.values() if isinstance(per_mode, dict)
-                for v in per_mode.values() if isinstance(v, dict) and "max_pct_25_100" in v)
-    assert worst < 1.0
+    # held-out error of the shipped model over 25-100 % load [%], against the shipped models' target
+    # (docs/ddmodel.md, issue 14: max <= 0.5 % per parameter; NOx, the steepest, about 1 %: the
+    # 9L50DF's model reaches 1.00 %, so 1.1 % here)
+    worst = {(p, m): v["max_pct_25_100"] for p, per_mode in metrics.items() if isinstance(per_mode, dict)
+             for m, v in per_mode.items() if isinstance(v, dict) and "max_pct_25_100" in v}
+    assert len(worst) > 20
+    for (p, m), e in worst.items():
+        assert e <= (1.1 if p == "nox" else 0.5), (p, m, e)
 
 
 @pytest.mark.slow
