@@ -1,18 +1,28 @@
-"""CPU cost and latency of `dftwin monitor` following one engine at 10 Hz EDS cycles.
+"""Live costs of `dftwin monitor`: CPU per engine at 10 Hz EDS cycles, engines per monitor, latency.
 
-The server (`serve-engine`, real time, time factor 1, publishes every 0.1 s of engine time)
-runs in a subprocess on a free 127.0.0.1 port; the monitor runs here, so its CPU time
-(time.process_time) is its own. Prints the CPU fraction of one core and the latency from the
-server's publish (source timestamp of the engine-time node) to the end of the EDS cycle.
+Engines: `serve-engine` processes (case U-1's operating point without its faults, real time,
+time factor 1, a publish every 0.1 s of engine time) on free 127.0.0.1 ports. Monitors: one
+Python process (this one) following N engines in one asyncio loop, its CPU time
+(time.process_time) its own. Prints per N: EDS cycle rate per engine, monitor CPU [% of one
+core], latency server publish (source timestamp of the engine-time node) -> end of the EDS cycle.
 
-    python benchmarks/bench_live_monitor.py [--seconds 30]
+`--browser`: one engine with `monitor --web` and a real Chromium (Playwright) on the console:
+latency server publish of an engine time -> the first page draw showing it (the page polls
+/state every 0.5 s, so this includes the wait for the next poll). A sensor change waits up to one publish period (0.1 s of engine time) before the server
+publishes it; that is added as its mean (50 ms) and maximum (100 ms).
+
+    python benchmarks/bench_live_monitor.py [--seconds 30] [--engines 1,4,8] [--browser]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
+import os
+import shutil
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -24,43 +34,115 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=30.0, help="monitored engine time [s] (real time)")
-    a = ap.parse_args()
-    port = _free_port()
-    code = ("from dftwin.cases import case_scenario; from dftwin.live.server import ServeOptions, serve_engine; "
-            f"serve_engine(case_scenario('U-1'), ServeOptions(port={port}, time_factor=1.0))")
-    srv = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.DEVNULL)
-    try:
-        from dftwin.ddmodel.default import load_default_model
-        from dftwin.live.client import Monitor
-        from dftwin.live.nodes import load_tag_map
+def _servers(n: int) -> tuple[list[int], list[subprocess.Popen]]:
+    ports = [_free_port() for _ in range(n)]
+    code = ("import dataclasses, sys; from dftwin.cases import case_scenario; "
+            "from dftwin.live.server import ServeOptions, serve_engine; "
+            "sc = dataclasses.replace(case_scenario('U-1'), faults=()); "
+            "serve_engine(sc, ServeOptions(port=int(sys.argv[1]), time_factor=1.0, security=('None',)))")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(p)], stderr=subprocess.DEVNULL) for p in ports]
+    return ports, procs
 
-        model = load_default_model()
-        time.sleep(4.0)  # server start (warm-start table from the cache)
-        mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), model, None, max_wall=a.seconds + 20.0,
-                      reconnect_delay=0.5)
+
+def _pct(xs, q):
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(q * (len(xs) - 1)))]
+
+
+def follow(n: int, seconds: float, model, web: bool = False):
+    from dftwin.live.client import Monitor
+    from dftwin.live.nodes import load_tag_map
+
+    ports, procs = _servers(n)
+    try:
+        time.sleep(6.0 + 0.5 * n)  # server start (standard address space, warm-start table)
+        wport = _free_port()
+        mons = [Monitor(f"opc.tcp://127.0.0.1:{p}", load_tag_map(), model, None, max_wall=seconds + 60.0,
+                        reconnect_delay=0.5, web=("127.0.0.1", wport) if web and i == 0 else None)
+                for i, p in enumerate(ports)]
+        shown = []
 
         async def go():
-            task = asyncio.create_task(mon.run())
-            await asyncio.wait_for(mon.connected.wait(), 30)
-            await asyncio.sleep(a.seconds)
-            mon.stop()
-            return await task
+            tasks = [asyncio.create_task(m.run()) for m in mons]
+            await asyncio.wait_for(asyncio.gather(*(m.connected.wait() for m in mons)), 60)
+            await asyncio.sleep(2.0)  # subscriptions settled
+            c0, w0 = time.process_time(), time.monotonic()
+            k0 = [m.cycles for m in mons]
+            if web:
+                shown.extend(await _browser(wport, seconds))
+            else:
+                await asyncio.sleep(seconds)
+            cpu, wall = time.process_time() - c0, time.monotonic() - w0
+            k1 = [m.cycles for m in mons]
+            for m in mons:
+                m.stop()
+            await asyncio.gather(*tasks)
+            return cpu, wall, [b - a for a, b in zip(k0, k1)]
 
-        s = asyncio.run(go())
+        cpu, wall, cycles = asyncio.run(go())
     finally:
-        srv.terminate()
-        srv.wait(10)
-    live = s["live"]
-    rate = live["eds_cycles"] / live["wall_time_s"]
-    print(f"EDS cycles: {live['eds_cycles']} in {live['wall_time_s']:.1f} s wall ({rate:.1f} Hz)")
-    print(f"monitor CPU: {live['cpu_s']:.2f} s = {100 * live['cpu_fraction_of_one_core']:.1f} % of one core "
-          "(includes connecting and subscribing)")
-    lat = live["latency_s"]
-    print(f"latency publish -> verdict: median {1e3 * lat['median']:.1f} ms, p95 {1e3 * lat['p95']:.1f} ms, "
-          f"max {1e3 * lat['max']:.1f} ms (n = {lat['n']})")
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(10)
+    lat = [x for m in mons for x in list(m.latencies)[-int(10 * seconds):]]
+    out = {"n": n, "cpu": cpu / wall, "rate": [c / wall for c in cycles], "lat": lat}
+    if web:
+        # each published engine time -> the first page draw that shows it (or a later time)
+        draws = [(t, ms / 1000.0) for t, ms in shown if t is not None]
+        page, j = [], 0
+        for t, pub, _ in mons[0].stamps:
+            if not draws or t <= draws[0][0]:
+                continue
+            while j < len(draws) and draws[j][0] < t - 1e-6:
+                j += 1
+            if j == len(draws):
+                break
+            page.append(draws[j][1] - pub)
+        out["page"] = page
+    return out
+
+
+async def _browser(wport: int, seconds: float):
+    from playwright.async_api import async_playwright
+
+    exe = os.environ.get("DFTWIN_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+    args = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+    async with async_playwright() as pw:
+        b = await pw.chromium.launch(executable_path=exe, args=args)
+        page = await b.new_page()
+        await page.goto(f"http://127.0.0.1:{wport}/")
+        await asyncio.sleep(seconds)
+        shown = await page.evaluate("window._shown")
+        await b.close()
+    return shown[2:]  # the first polls load the page
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=30.0, help="measured wall time per run [s] (real time)")
+    ap.add_argument("--engines", default="1,4,8", help="numbers of engines one monitor process follows")
+    ap.add_argument("--browser", action="store_true", help="also: publish -> console page latency in Chromium")
+    a = ap.parse_args()
+    from dftwin.ddmodel.default import load_default_model
+
+    model = load_default_model()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start")
+    for n in [int(x) for x in a.engines.split(",")]:
+        r = follow(n, a.seconds, model)
+        lat = r["lat"]
+        print(f"{n} engine(s): monitor CPU {100 * r['cpu']:.1f} % of one core ({100 * r['cpu'] / n:.1f} % per engine); "
+              f"EDS cycles {min(r['rate']):.2f} .. {max(r['rate']):.2f} Hz per engine; publish -> verdict latency "
+              f"median {1e3 * statistics.median(lat):.0f} ms, p95 {1e3 * _pct(lat, 0.95):.0f} ms, max {1e3 * max(lat):.0f} ms "
+              f"(n = {len(lat)})")
+    if a.browser:
+        r = follow(1, a.seconds, model, web=True)
+        pg = r["page"]
+        print(f"console in Chromium, 1 engine: publish -> page drawn median {1e3 * statistics.median(pg):.0f} ms, "
+              f"p95 {1e3 * _pct(pg, 0.95):.0f} ms, max {1e3 * max(pg):.0f} ms (n = {len(pg)}, page polls every 0.5 s); "
+              f"sensor change -> page: + 50 ms mean, 100 ms max waiting for the next publish")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
 if __name__ == "__main__":

@@ -121,6 +121,9 @@ def test_console_in_chromium_trends_alarm_acknowledge_several_viewers():
                 c2 = int(await p0.evaluate("document.body.dataset.cycles"))
                 out["cycles"] = (c1, c2)
                 out["ink"] = await _canvas_ink(p0, "charge_air_pressure")
+                # the page fetches only new trend points; what it holds is what the monitor kept
+                held = await p0.evaluate("[TR.charge_air_pressure.time.length, NEXT]")
+                out["held"] = (held, mon.console.samples)
                 out["fresh"] = await p0.text_content("#fresh")
                 out["sensor_rows"] = await p0.locator("#sensors tr").count()
                 # an instructor injects a transmitter fault over OPC UA: +40 K on the charge-air temperature
@@ -156,6 +159,8 @@ def test_console_in_chromium_trends_alarm_acknowledge_several_viewers():
     assert c2 > c1 + 5  # the page follows the EDS cycles (10 Hz of engine time, time factor 4)
     assert out["ink"] > 500  # the trend is drawn
     assert out["fresh"] == "data fresh"
+    (n_page, next_page), n_mon = out["held"]
+    assert n_page == next_page and 0 <= n_mon - n_page <= 5  # every sample, up to the polls in flight
     assert out["sensor_rows"] == 1 + 14  # header + one row per sensor
     assert "charge_air_temperature" in out["alarm_text"]
     assert out["acked_rows"] == [1, 1, 1]  # every viewer sees the acknowledgement

@@ -266,6 +266,7 @@ def test_console_serves_the_page_and_live_state():
         s1 = json.loads((await asyncio.to_thread(get, base + "/state"))[1])
         await asyncio.sleep(1.0)
         s2 = json.loads((await asyncio.to_thread(get, base + "/state"))[1])
+        inc = json.loads((await asyncio.to_thread(get, base + f"/state?since={s2['next'] - 2}"))[1])
         mon.alarms.append({"time": 1.0, "signal": "engine_speed", "message": "test alarm"})
         ack = await asyncio.to_thread(get, base + "/ack?i=0", "POST")
         bad = await asyncio.to_thread(get, base + "/ack?i=7", "POST")
@@ -273,9 +274,10 @@ def test_console_serves_the_page_and_live_state():
         mon.stop()
         await asyncio.wait_for(mtask, 20)
         await _stop(srv, task)
-        return page, s1, s2, ack, bad, s3
+        return page, s1, s2, ack, bad, s3, inc
 
-    page, s1, s2, ack, bad, s3 = asyncio.run(go())
+    page, s1, s2, ack, bad, s3, inc = asyncio.run(go())
+    assert inc["first"] == s2["next"] - 2 and len(inc["trends"]["engine_speed"]["time"]) == inc["next"] - inc["first"]
     assert page[0] == 200 and b"<script src" not in page[1] and b"http" not in page[1].split(b"<script>")[1]  # no CDN
     assert s2["cycles"] > s1["cycles"] and len(s2["trends"]["engine_speed"]["value"]) > len(s1["trends"]["engine_speed"]["value"])
     assert s2["trends"]["engine_speed"]["unit"] == "rpm" and not s2["stale"]

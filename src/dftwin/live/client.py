@@ -25,6 +25,7 @@ import logging
 import math
 import os
 import statistics
+from collections import deque
 import time as _time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -121,7 +122,9 @@ class Monitor:
         self.stale = True
         self.stale_periods = 0
         self.reconnects = 0
-        self.latencies: list[float] = []
+        self.latencies: deque = deque(maxlen=200_000)  # [s], the last 200 000 EDS cycles (5.5 h at 10 Hz)
+        #: (engine time [s], server publish [s since the epoch], end of the EDS cycle [s since the epoch]), recent cycles
+        self.stamps: deque = deque(maxlen=20000)
         self.engine_time = math.nan
         self._last_t = -math.inf
         self._last_beat_wall = -math.inf
@@ -234,7 +237,9 @@ class Monitor:
         if stamp is not None:
             if stamp.tzinfo is None:
                 stamp = stamp.replace(tzinfo=timezone.utc)
-            self.latencies.append((datetime.now(timezone.utc) - stamp).total_seconds())
+            now = datetime.now(timezone.utc)
+            self.latencies.append((now - stamp).total_seconds())
+            self.stamps.append((t, stamp.timestamp(), now.timestamp()))
         if self.eds.imposed != self._imposed_last:
             self.imposed_log += imposition_changes(t, self._imposed_last, self.eds.imposed)
             self._imposed_last = dict(self.eds.imposed)

@@ -65,20 +65,28 @@ function draw(c,tr){const W=c.clientWidth||430,H=c.clientHeight||110;c.width=W;c
  [[r,'#e67e22',1.5],[v,'#1565c0',1.5]].forEach(([s,col,w])=>{g.strokeStyle=col;g.lineWidth=w;g.beginPath();let m=false;
   s.forEach((x,i)=>{if(x===null){m=false;return;}m?g.lineTo(X(t[i]),Y(x)):g.moveTo(X(t[i]),Y(x));m=true;});g.stroke();});}
 async function ack(i){await fetch('/ack?i='+i,{method:'POST'});tick();}
-async function tick(){let s;try{s=await (await fetch('/state',{cache:'no-store'})).json();}
+const TR={};let NEXT=0;
+function merge(s){if(s.first>NEXT){for(const k in TR)delete TR[k];NEXT=s.first;}  // a gap: start again
+ const skip=Math.max(0,NEXT-s.first);  // points this page already has (two answers to one request)
+ for(const [k,tr] of Object.entries(s.trends)){const o=TR[k]||(TR[k]={time:[],value:[],reference:[]});
+  ['time','value','reference'].forEach(f=>{o[f]=o[f].concat(tr[f].slice(skip)).slice(-s.points);});
+  o.unit=tr.unit;o.zone=tr.zone;o.normal=tr.normal;o.warning=tr.warning;}
+ NEXT=Math.max(NEXT,s.next);}
+async function tick(){let s;try{s=await (await fetch('/state?since='+NEXT,{cache:'no-store'})).json();}
  catch(e){document.getElementById('fresh').textContent='NO ANSWER FROM MONITOR';document.getElementById('fresh').className='badge stale';return;}
  document.getElementById('src').textContent=s.url;
  document.getElementById('time').textContent='engine time '+(s.time===null?'-':s.time.toFixed(1))+' s';
  const f=document.getElementById('fresh');f.textContent=s.stale?'DATA STALE: EDS not judging':'data fresh';f.className='badge '+(s.stale?'stale':'fresh');
  document.getElementById('cyc').textContent='EDS cycles '+s.cycles;
  document.getElementById('eng').textContent='engine: '+s.engine.verdict+' ('+s.engine.health.replace('_',' ')+')';
- const T=document.getElementById('trends');
- for(const [k,tr] of Object.entries(s.trends)){let c=document.getElementById('c_'+k);
+ if(s.next<NEXT){NEXT=0;for(const k in TR)delete TR[k];return;}  // the monitor restarted: fetch everything again
+ merge(s);const T=document.getElementById('trends');
+ for(const [k,tr] of Object.entries(TR)){let c=document.getElementById('c_'+k);
   if(!c){const d=document.createElement('div');d.className='card';d.id='card_'+k;
    d.innerHTML='<b>'+esc(k.replace(/_/g,' '))+'</b> ['+esc(tr.unit)+']<span class="val" id="v_'+k+'"></span>';
    c=document.createElement('canvas');c.id='c_'+k;d.appendChild(c);T.appendChild(d);}
   const n=tr.value.length-1;document.getElementById('v_'+k).innerHTML=n<0?'':
-   esc(fmt(tr.value[n]))+' / ref '+esc(fmt(tr.reference[n]))+' <span class="z-'+esc(tr.zone)+'">'+esc(tr.zone)+'</span>';
+   esc(fmt(tr.value[n]))+(tr.reference[n]===null?' / no DD reference':' / ref '+esc(fmt(tr.reference[n])))+' <span class="z-'+esc(tr.zone)+'">'+esc(tr.zone)+'</span>';
   draw(c,tr);}
  const cf=Object.entries(s.correction_factors);
  document.getElementById('cf').innerHTML=cf.length?'<table><tr><th>sensor</th><th>CF [-]</th></tr>'+
@@ -91,9 +99,10 @@ async function tick(){let s;try{s=await (await fetch('/state',{cache:'no-store'}
  document.getElementById('msgs').innerHTML=s.messages.slice(-12).map(m=>'<li>'+m.time.toFixed(1)+' s: '+esc(m.text)+'</li>').join('');
  document.getElementById('sensors').innerHTML='<tr><th>sensor</th><th>NE 107</th><th>EDS verdict</th><th>zone</th><th>CF [-]</th></tr>'+
   Object.entries(s.sensors).map(([k,d])=>'<tr><td>'+esc(k)+'</td><td class="ne-'+esc(d.health)+'">'+esc(d.health.replace('_',' '))+
-   '</td><td>'+esc(d.verdict)+'</td><td class="z-'+esc(d.zone)+'">'+esc(d.zone)+'</td><td>'+d.correction_factor.toFixed(4)+'</td></tr>').join('');
- document.body.dataset.cycles=s.cycles;}
-setInterval(tick,500);tick();
+   '</td><td>'+esc(d.verdict)+'</td><td class="z-'+esc(d.zone)+'">'+esc(d.zone||'-')+'</td><td>'+d.correction_factor.toFixed(4)+'</td></tr>').join('');
+ document.body.dataset.cycles=s.cycles;
+ const sh=(window._shown=window._shown||[]);sh.push([s.time,Date.now()]);if(sh.length>5000)sh.shift();}
+let busy=false;setInterval(async()=>{if(busy)return;busy=true;try{await tick();}finally{busy=false;}},250);
 </script></main></body></html>"""
 
 
@@ -115,12 +124,15 @@ class Console:
         self.times: deque = deque(maxlen=points)
         self.trend = {k: (deque(maxlen=points), deque(maxlen=points)) for k in KEY_PARAMETERS}
         self.units = {k: unit_of(k) for k in KEY_PARAMETERS}
+        self.points = points
+        self.samples = 0  # samples taken since the start (the index of the next one)
         self.acked: set[int] = set()
         self._server = None
 
     def sample(self) -> None:
         """Store this EDS cycle's readings and references (called by the monitor)."""
         ref = self.mon.eds.reference or {}
+        self.samples += 1
         self.times.append(_num(self.mon.engine_time))
         for k, (v, r) in self.trend.items():
             v.append(_num(self.mon._value(f"reading:{k}")))
@@ -133,20 +145,26 @@ class Console:
             return None, None
         return _num(eds._normal[i]), _num(eds._warning[i])
 
-    def state(self) -> dict:
-        """The JSON of ``GET /state``."""
+    def state(self, since: int = 0) -> dict:
+        """The JSON of ``GET /state?since=N``: the trend samples from index ``N`` on (all kept when
+        ``N`` is 0 or older than the oldest kept; ``first`` says where the returned ones start)."""
         from .publish import verdict_state
 
         m = self.mon
         vs = verdict_state(m)
         zones = {k: p["zone"] for k, p in vs["parameters"].items()}
+        oldest = self.samples - len(self.times)
+        first = min(max(int(since), oldest), self.samples)
+        skip = first - oldest
+        times = list(self.times)[skip:]
         trends = {}
         for k, (v, r) in self.trend.items():
             n, w = self._limits(k)
-            trends[k] = {"unit": self.units[k], "time": list(self.times), "value": list(v), "reference": list(r),
+            trends[k] = {"unit": self.units[k], "time": times, "value": list(v)[skip:], "reference": list(r)[skip:],
                          "zone": zones.get(k, ""), "normal": n, "warning": w}
         return {
             "url": m.url, "time": _num(m.engine_time), "stale": bool(m.stale), "cycles": m.cycles,
+            "first": first, "next": self.samples, "points": self.points,
             "trends": trends, "correction_factors": dict(m.eds.correction_factors),
             "engine": {"verdict": vs["engine"]["verdict"], "health": vs["engine"]["health"]},
             "sensors": {s: {**d, "zone": zones.get(s, "")} for s, d in vs["sensors"].items()},
@@ -163,7 +181,8 @@ class Console:
             if method == "GET" and url.path == "/":
                 body, ctype, code = _PAGE.encode(), "text/html; charset=utf-8", "200 OK"
             elif method == "GET" and url.path == "/state":
-                body, ctype, code = json.dumps(self.state(), allow_nan=False).encode(), "application/json", "200 OK"
+                since = int(parse_qs(url.query).get("since", ["0"])[0])
+                body, ctype, code = json.dumps(self.state(since), allow_nan=False).encode(), "application/json", "200 OK"
             elif method == "POST" and url.path == "/ack":
                 i = int(parse_qs(url.query).get("i", ["-1"])[0])
                 ok = 0 <= i < len(self.mon.alarms)
