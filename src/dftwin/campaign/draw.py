@@ -95,6 +95,33 @@ TYPICAL: dict[str, float] = {
     "brake_power": 8775.0, "gas_manifold_pressure": 4.5,
 }
 
+_TYPICAL_BY_ENGINE: dict[str, dict[str, float]] = {}
+
+
+def typical_readings() -> dict[str, float]:
+    """:data:`TYPICAL` for the engine in force (:func:`dftwin.engines.active`) [signal units].
+
+    :data:`TYPICAL` holds the default engine's readings; for another engine the brake power and the
+    air flow scale with its rated power, the turbocharger speed with its turbocharger design speed
+    (both from the engine data files), the intensive readings stay.
+    """
+    from ..engine.spec import EngineSpec
+    from ..engines import DEFAULT, active, is_default, resolve
+
+    eng = active()
+    if is_default(eng):
+        return TYPICAL
+    key = str(eng.spec)
+    if key not in _TYPICAL_BY_ENGINE:
+        this, base = EngineSpec.load(eng.spec), EngineSpec.load(resolve(DEFAULT).spec)
+        power = this["engine"]["rated_power"] / base["engine"]["rated_power"]
+        tc = this["turbocharger"]["design_speed"] / base["turbocharger"]["design_speed"]
+        _TYPICAL_BY_ENGINE[key] = {**TYPICAL, "brake_power": TYPICAL["brake_power"] * power,
+                                   "charge_air_mass_flow": TYPICAL["charge_air_mass_flow"] * power,
+                                   "turbocharger_speed": TYPICAL["turbocharger_speed"] * tc}
+    return _TYPICAL_BY_ENGINE[key]
+
+
 #: Rough actuator positions [%, ms] standing in for the settled ones when a case is only validated.
 _POSITION_STAND_IN = {"diesel_rack_position": 60.0, "gas_injection_duration": 20.0, "gvu_valve_position": 50.0,
                       "waste_gate_opening": 30.0}
@@ -108,42 +135,33 @@ TABLE2: dict[str, tuple[float, float]] = {
 #: Cold engine room outside Table 2 [K] (winter, ambient and coolant; the DD model extrapolates).
 COLD_OUTSIDE_TABLE2 = 278.15
 
-#: Fallback severity ranges [fraction of the healthy figure lost] per component, (low, high), used
-#: only when the twin's degradation data (``data/degradations.toml``) cannot be read. Estimates of
-#: moderate to severe in-service degradation (compressor and turbine after Kurz & Brun, J. Eng. Gas
-#: Turbines Power 123 (2001), and Diakunchak, ibid. 114 (1992)).
-DEGRADATION_SEVERITY: dict[str, tuple[float, float]] = {
-    "compressor": (0.02, 0.08),
-    "turbine": (0.015, 0.05),
-    "turbine_nozzle": (0.03, 0.10),
-    "charge_air_cooler": (0.15, 0.50),
-    "air_filter": (0.01, 0.04),
-    "injectors": (0.15, 0.60),
-    "exhaust_valves": (0.10, 0.40),
-}
+def _campaign_ranges() -> dict[str, tuple[float, float]]:
+    """``campaign_range`` of every component of data/degradations.toml (empty without the data)."""
+    try:
+        from ..faults.degradation import component_info, components
+    except ImportError:  # pragma: no cover - a dftwin without degradations
+        return {}
+    out = {}
+    for comp in components():
+        lo, hi = (float(x) for x in component_info(comp)["campaign_range"])
+        out[comp] = (lo, hi)
+    return out
 
-#: Severities are drawn uniformly from these multiples of the component's reference severity
-#: (``reference_severity`` of data/degradations.toml: a typical "worth maintenance" level inside
-#: the literature range), capped at its ``max_severity``: from barely visible to twice typical.
-SEVERITY_SPAN = (0.5, 2.0)
+
+#: Severity range the campaign draws per component [fraction of the healthy figure lost], (low,
+#: high): ``campaign_range`` of data/degradations.toml (the one source; its comments give the
+#: literature and say which ends are estimates), from barely visible to severe in-service
+#: degradation (compressor and turbine after Kurz & Brun, J. Eng. Gas Turbines Power 123 (2001),
+#: and Diakunchak, ibid. 114 (1992)).
+DEGRADATION_SEVERITY: dict[str, tuple[float, float]] = _campaign_ranges()
 
 #: Cylinders affected by a per-cylinder degradation (injectors, exhaust valves), with their odds.
 CYLINDER_ODDS = {1: 0.6, 2: 0.3, 3: 0.1}
 
 
 def severity_range(component: str) -> tuple[float, float]:
-    """Severity range drawn for ``component`` [fraction]: :data:`SEVERITY_SPAN` x its reference severity.
-
-    Falls back to :data:`DEGRADATION_SEVERITY` when the twin has no degradation data.
-    """
-    try:
-        from ..faults.degradation import component_info
-
-        info = component_info(component)
-        ref, top = float(info["reference_severity"]), float(info["max_severity"])
-    except Exception:  # noqa: BLE001 - a dftwin without degradation data, or a component it lacks
-        return DEGRADATION_SEVERITY[component]
-    return (round(SEVERITY_SPAN[0] * ref, 6), round(min(SEVERITY_SPAN[1] * ref, top), 6))
+    """Severity range drawn for ``component`` [fraction]: its ``campaign_range`` (data/degradations.toml)."""
+    return DEGRADATION_SEVERITY[component]
 
 
 def _cylinder_components() -> tuple[str, ...]:
@@ -305,7 +323,7 @@ class CampaignCase:
             needed when :meth:`needs_nominal`; default :data:`TYPICAL` (a rough
             stand-in, for validation only).
         """
-        nom = {**TYPICAL, **_POSITION_STAND_IN} if nominal is None else nominal
+        nom = {**typical_readings(), **_POSITION_STAND_IN} if nominal is None else nominal
         d: dict[str, Any] = {
             "name": self.id,
             "description": f"campaign {self.family}: {self.desc}"[:500],
@@ -365,7 +383,7 @@ def resolve_faults(case: CampaignCase, nominal: dict[str, float]) -> list[dict]:
     for sig, frac in NOISE_FRACTION.items():
         if case.mode == "diesel" and sig == "gas_manifold_pressure":
             continue
-        nz = {"signal": sig, "kind": "noise", "value": round(frac * TYPICAL[sig], 6), "start": 0.0}
+        nz = {"signal": sig, "kind": "noise", "value": round(frac * typical_readings()[sig], 6), "start": 0.0}
         fs = faulted.pop(sig, [])
         if any(g["kind"] in ("stuck", "out_of_range") for g in fs) and not case.noise_after_stuck:
             final += [nz] + fs
