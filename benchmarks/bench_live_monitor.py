@@ -8,17 +8,22 @@ core], latency server publish (source timestamp of the engine-time node) -> end 
 
 `--browser`: one engine with `monitor --web` and a real Chromium (Playwright) on the console:
 latency server publish of an engine time -> the first page draw showing it (the page polls
-/state every 0.5 s, so this includes the wait for the next poll). A sensor change waits up to one publish period (0.1 s of engine time) before the server
-publishes it; that is added as its mean (50 ms) and maximum (100 ms).
+/state every 0.25 s, so this includes the wait for the next poll). A sensor change waits up to
+one publish period (0.1 s of engine time) before the server publishes it; that is added as its
+mean (50 ms) and maximum (100 ms).
 
-    python benchmarks/bench_live_monitor.py [--seconds 30] [--engines 1,4,8] [--browser]
+    python benchmarks/bench_live_monitor.py [--seconds 30] [--engines 1,2] [--faulty] [--browser]
+
+Engines per monitor: one core / (CPU per EDS cycle x 10 Hz), from the measured CPU per cycle
+(the engine servers run on the same machine and limit how many can be run at once here).
+`--faulty` measures the cost while the EDS judges a fault episode (U-2, 62 s: all hypotheses
+fitted every cycle), the expensive case.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import dataclasses
 import os
 import shutil
 import socket
@@ -34,11 +39,12 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _servers(n: int) -> tuple[list[int], list[subprocess.Popen]]:
+def _servers(n: int, case: str) -> tuple[list[int], list[subprocess.Popen]]:
     ports = [_free_port() for _ in range(n)]
+    scenario = "dataclasses.replace(case_scenario('U-1'), faults=())" if case == "healthy" else f"case_scenario({case!r})"
     code = ("import dataclasses, sys; from dftwin.cases import case_scenario; "
             "from dftwin.live.server import ServeOptions, serve_engine; "
-            "sc = dataclasses.replace(case_scenario('U-1'), faults=()); "
+            f"sc = {scenario}; "
             "serve_engine(sc, ServeOptions(port=int(sys.argv[1]), time_factor=1.0, security=('None',)))")
     procs = [subprocess.Popen([sys.executable, "-c", code, str(p)], stderr=subprocess.DEVNULL) for p in ports]
     return ports, procs
@@ -49,11 +55,11 @@ def _pct(xs, q):
     return xs[min(len(xs) - 1, int(q * (len(xs) - 1)))]
 
 
-def follow(n: int, seconds: float, model, web: bool = False):
+def follow(n: int, seconds: float, model, web: bool = False, case: str = "healthy"):
     from dftwin.live.client import Monitor
     from dftwin.live.nodes import load_tag_map
 
-    ports, procs = _servers(n)
+    ports, procs = _servers(n, case)
     try:
         time.sleep(6.0 + 0.5 * n)  # server start (standard address space, warm-start table)
         wport = _free_port()
@@ -64,7 +70,7 @@ def follow(n: int, seconds: float, model, web: bool = False):
 
         async def go():
             tasks = [asyncio.create_task(m.run()) for m in mons]
-            await asyncio.wait_for(asyncio.gather(*(m.connected.wait() for m in mons)), 60)
+            await asyncio.wait_for(asyncio.gather(*(m.connected.wait() for m in mons)), 180)
             await asyncio.sleep(2.0)  # subscriptions settled
             c0, w0 = time.process_time(), time.monotonic()
             k0 = [m.cycles for m in mons]
@@ -86,7 +92,7 @@ def follow(n: int, seconds: float, model, web: bool = False):
         for p in procs:
             p.wait(10)
     lat = [x for m in mons for x in list(m.latencies)[-int(10 * seconds):]]
-    out = {"n": n, "cpu": cpu / wall, "rate": [c / wall for c in cycles], "lat": lat}
+    out = {"n": n, "cpu": cpu / wall, "rate": [c / wall for c in cycles], "lat": lat, "cpu_per_cycle": cpu / max(1, sum(cycles))}
     if web:
         # each published engine time -> the first page draw that shows it (or a later time)
         draws = [(t, ms / 1000.0) for t, ms in shown if t is not None]
@@ -122,25 +128,31 @@ async def _browser(wport: int, seconds: float):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=30.0, help="measured wall time per run [s] (real time)")
-    ap.add_argument("--engines", default="1,4,8", help="numbers of engines one monitor process follows")
+    ap.add_argument("--engines", default="1,2", help="numbers of engines one monitor process follows")
+    ap.add_argument("--faulty", action="store_true", help="also: one engine running case U-2 (a fault episode judged)")
     ap.add_argument("--browser", action="store_true", help="also: publish -> console page latency in Chromium")
     a = ap.parse_args()
     from dftwin.ddmodel.default import load_default_model
 
     model = load_default_model()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start")
-    for n in [int(x) for x in a.engines.split(",")]:
-        r = follow(n, a.seconds, model)
+    runs = [(int(x), "healthy") for x in a.engines.split(",")] + ([(1, "U-2")] if a.faulty else [])
+    for n, case in runs:
+        r = follow(n, a.seconds if case == "healthy" else 62.0, model, case=case)
         lat = r["lat"]
-        print(f"{n} engine(s): monitor CPU {100 * r['cpu']:.1f} % of one core ({100 * r['cpu'] / n:.1f} % per engine); "
+        per = r["cpu_per_cycle"]
+        print(f"{n} engine(s) ({case}): monitor CPU {100 * r['cpu']:.1f} % of one core; {1e3 * per:.2f} ms per EDS cycle "
+              f"= {100 * per * 10:.1f} % of one core per engine at 10 Hz -> {1.0 / (per * 10):.0f} engines per core; "
               f"EDS cycles {min(r['rate']):.2f} .. {max(r['rate']):.2f} Hz per engine; publish -> verdict latency "
               f"median {1e3 * statistics.median(lat):.0f} ms, p95 {1e3 * _pct(lat, 0.95):.0f} ms, max {1e3 * max(lat):.0f} ms "
               f"(n = {len(lat)})")
+        if min(r["rate"]) < 9.5:
+            print("   (the engine servers could not keep real time on this machine: fewer publishes, not a monitor limit)")
     if a.browser:
         r = follow(1, a.seconds, model, web=True)
         pg = r["page"]
         print(f"console in Chromium, 1 engine: publish -> page drawn median {1e3 * statistics.median(pg):.0f} ms, "
-              f"p95 {1e3 * _pct(pg, 0.95):.0f} ms, max {1e3 * max(pg):.0f} ms (n = {len(pg)}, page polls every 0.5 s); "
+              f"p95 {1e3 * _pct(pg, 0.95):.0f} ms, max {1e3 * max(pg):.0f} ms (n = {len(pg)}, page polls every 0.25 s); "
               f"sensor change -> page: + 50 ms mean, 100 ms max waiting for the next publish")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 

@@ -54,3 +54,24 @@ def test_scaled_uint16_resolution_is_one_over_scale(x, scale):
 def test_int16_saturates_and_nan_is_zero():
     assert decode(encode(-1e9, "int16", 1.0, "big"), "int16", 1.0, "big") == -32768
     assert decode(encode(math.nan, "int16", 1.0, "big"), "int16", 1.0, "big") == 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["monitor", "opc.tcp://127.0.0.1:1", "--security", "Basic128Rsa15,Sign"], "--security 'Basic128Rsa15,Sign'"),
+    (["monitor", "opc.tcp://127.0.0.1:1", "--certificate", "nope.der"], "--certificate and --private-key go together"),
+    (["monitor", "opc.tcp://127.0.0.1:1", "--closed-loop"], "--closed-loop: the writes need --user"),
+    (["monitor", "opc.tcp://127.0.0.1:1", "--publish", "opc.tcp://host"], "--publish 'opc.tcp://host'"),
+    (["monitor", "opc.tcp://127.0.0.1:1", "--password-file", "pw"], "--password-file: goes with --user"),
+    (["serve-engine", "--security", "Basic256Sha256,Encrypt"], "--security 'Basic256Sha256,Encrypt'"),
+    (["serve-engine", "--user", "op", "--password-file", "missing-file"], "--password-file missing-file: cannot read it"),
+    (["serve-engine", "--trust-certificate", "missing.der"], "--trust-certificate missing.der: no such file"),
+])
+def test_live_cli_security_options_one_line_exit_2(argv, needle, capsys, monkeypatch, tmp_path):
+    pytest.importorskip("asyncua")
+    from dftwin.live.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DFTWIN_OPCUA_PASSWORD", raising=False)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1

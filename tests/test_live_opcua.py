@@ -28,6 +28,12 @@ NS = "urn:dftwin:virtual-engine"
 USERS = {"operator": "test-password"}
 
 
+@pytest.fixture(autouse=True)
+def _config_dir(tmp_path, monkeypatch):
+    """Certificates made on first use go to a temporary config directory, not the user's."""
+    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))

@@ -221,7 +221,7 @@ class VerdictServer:
         for nid in [k for k in vals if k != tkey] + [tkey]:
             v = vals[nid]
             old = self._last.get(nid, _MISSING)
-            if old is not _MISSING and (old == v or (isinstance(v, float) and isinstance(old, float) and math.isnan(v) and math.isnan(old))):
+            if old is not _MISSING and _same(old, v):
                 continue
             var = self._vars.get(nid)
             if var is None:
@@ -281,7 +281,7 @@ class PlantWriter:
             old = self._last.get(nid, _MISSING)
             if isinstance(v, float) and not analog and old is not _MISSING:
                 continue
-            if old is not _MISSING and (old == v or (isinstance(v, float) and isinstance(old, float) and math.isnan(v) and math.isnan(old))):
+            if old is not _MISSING and _same(old, v):
                 continue
             try:
                 await client.get_node(node_id(nid)).write_value(ua.DataValue(_variant(ua, v)))
@@ -295,6 +295,11 @@ class PlantWriter:
 
 
 _MISSING = object()
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
 
 
 def _variant(ua, v):

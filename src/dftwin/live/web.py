@@ -73,10 +73,11 @@ function merge(s){if(s.first>NEXT){for(const k in TR)delete TR[k];NEXT=s.first;}
   o.unit=tr.unit;o.zone=tr.zone;o.normal=tr.normal;o.warning=tr.warning;}
  NEXT=Math.max(NEXT,s.next);}
 async function tick(){let s;try{s=await (await fetch('/state?since='+NEXT,{cache:'no-store'})).json();}
- catch(e){document.getElementById('fresh').textContent='NO ANSWER FROM MONITOR';document.getElementById('fresh').className='badge stale';return;}
+ catch(e){const f=document.getElementById('fresh');f.textContent='NO ANSWER FROM MONITOR';f.className='badge stale';return;}
  document.getElementById('src').textContent=s.url;
  document.getElementById('time').textContent='engine time '+(s.time===null?'-':s.time.toFixed(1))+' s';
- const f=document.getElementById('fresh');f.textContent=s.stale?'DATA STALE: EDS not judging':'data fresh';f.className='badge '+(s.stale?'stale':'fresh');
+ const f=document.getElementById('fresh');f.textContent=s.stale?'DATA STALE: EDS not judging':'data fresh';
+ f.className='badge '+(s.stale?'stale':'fresh');
  document.getElementById('cyc').textContent='EDS cycles '+s.cycles;
  document.getElementById('eng').textContent='engine: '+s.engine.verdict+' ('+s.engine.health.replace('_',' ')+')';
  if(s.next<NEXT){NEXT=0;for(const k in TR)delete TR[k];return;}  // the monitor restarted: fetch everything again
@@ -86,7 +87,8 @@ async function tick(){let s;try{s=await (await fetch('/state?since='+NEXT,{cache
    d.innerHTML='<b>'+esc(k.replace(/_/g,' '))+'</b> ['+esc(tr.unit)+']<span class="val" id="v_'+k+'"></span>';
    c=document.createElement('canvas');c.id='c_'+k;d.appendChild(c);T.appendChild(d);}
   const n=tr.value.length-1;document.getElementById('v_'+k).innerHTML=n<0?'':
-   esc(fmt(tr.value[n]))+(tr.reference[n]===null?' / no DD reference':' / ref '+esc(fmt(tr.reference[n])))+' <span class="z-'+esc(tr.zone)+'">'+esc(tr.zone)+'</span>';
+   esc(fmt(tr.value[n]))+(tr.reference[n]===null?' / no DD reference':' / ref '+esc(fmt(tr.reference[n])))+
+   ' <span class="z-'+esc(tr.zone)+'">'+esc(tr.zone)+'</span>';
   draw(c,tr);}
  const cf=Object.entries(s.correction_factors);
  document.getElementById('cf').innerHTML=cf.length?'<table><tr><th>sensor</th><th>CF [-]</th></tr>'+
@@ -99,7 +101,8 @@ async function tick(){let s;try{s=await (await fetch('/state?since='+NEXT,{cache
  document.getElementById('msgs').innerHTML=s.messages.slice(-12).map(m=>'<li>'+m.time.toFixed(1)+' s: '+esc(m.text)+'</li>').join('');
  document.getElementById('sensors').innerHTML='<tr><th>sensor</th><th>NE 107</th><th>EDS verdict</th><th>zone</th><th>CF [-]</th></tr>'+
   Object.entries(s.sensors).map(([k,d])=>'<tr><td>'+esc(k)+'</td><td class="ne-'+esc(d.health)+'">'+esc(d.health.replace('_',' '))+
-   '</td><td>'+esc(d.verdict)+'</td><td class="z-'+esc(d.zone)+'">'+esc(d.zone||'-')+'</td><td>'+d.correction_factor.toFixed(4)+'</td></tr>').join('');
+   '</td><td>'+esc(d.verdict)+'</td><td class="z-'+esc(d.zone)+'">'+esc(d.zone||'-')+'</td><td>'+
+   d.correction_factor.toFixed(4)+'</td></tr>').join('');
  document.body.dataset.cycles=s.cycles;
  const sh=(window._shown=window._shown||[]);sh.push([s.time,Date.now()]);if(sh.length>5000)sh.shift();}
 let busy=false;setInterval(async()=>{if(busy)return;busy=true;try{await tick();}finally{busy=false;}},250);
