@@ -63,15 +63,30 @@ def test_ne107_rules():
     assert v["a"]["classification"] == "sensor_failure"
 
 
-def test_a_second_client_reads_the_monitors_verdict_nodes():
+def test_a_second_client_reads_the_monitors_verdict_nodes_and_the_plant_gets_them():
+    """monitor --publish on a healthy engine: another client reads the verdict nodes and cannot write them;
+    the plant's own writable verdict nodes (a [publish] table in the tag map) receive them too."""
     from dftwin.ddmodel.default import load_default_model
+
+    users = {"eds": "pw-for-tests"}
 
     async def go():
         port, pport = _free_port(), _free_port()
-        srv, task = await _start(port)
+        srv, task = await _start(port, users=users)
+        idx = await srv.server.get_namespace_index("urn:dftwin:virtual-engine")
+        eds = await srv.machine.add_folder(ua.NodeId("Plant.Eds", idx), "Eds")
+        plant = {}
+        for nid, v in (("Plant.Eds.engine_speed.Health", "unset"), ("Plant.Eds.Engine.Verdict", "unset"),
+                       ("Plant.Eds.charge_air_pressure.Reference", math.nan)):
+            var = await eds.add_variable(ua.NodeId(nid, idx), nid, v)
+            await var.set_writable()
+            plant[nid] = var
+        tm = dataclasses.replace(load_tag_map(), publish={"health": "Plant.Eds.{name}.Health",
+                                                          "engine_verdict": "Plant.Eds.Engine.Verdict",
+                                                          "reference": "Plant.Eds.{name}.Reference"})
         purl = f"opc.tcp://127.0.0.1:{pport}"
-        mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), load_default_model(), None, max_wall=40.0,
-                      publish={"url": purl})
+        mon = Monitor(f"opc.tcp://127.0.0.1:{port}", tm, load_default_model(), None, max_wall=40.0, publish={"url": purl},
+                      user="eds", password=users["eds"])
         mtask = asyncio.create_task(mon.run())
         await asyncio.wait_for(mon.connected.wait(), 15)
         await asyncio.sleep(2.5)
@@ -101,57 +116,25 @@ def test_a_second_client_reads_the_monitors_verdict_nodes():
             with pytest.raises(ua.UaStatusCodeError):
                 await n("Monitor.Verdicts.engine_speed").write_value(ua.DataValue(ua.Variant("sensor_failure")))
             out["eds_ref"] = mon.eds.reference.get("charge_air_pressure")
+        out["plant"] = {k: await v.read_value() for k, v in plant.items()}
         mon.stop()
-        await asyncio.wait_for(mtask, 20)
+        s = await asyncio.wait_for(mtask, 20)
         srv.stop()
         await asyncio.wait_for(task, 10)
-        return out
+        return out, s, mon
 
-    out = asyncio.run(go())
+    out, s, mon = asyncio.run(go())
     t1, t2, nchanges = out["t"]
     assert t2 > t1 and nchanges >= 3  # refreshed while the engine runs
     assert set(out["verdicts"].values()) == {"none"} and set(out["health"].values()) == {"normal"}  # healthy engine
     assert out["cf"] == 1.0 and out["engine"] == ("none", "normal") and out["stale"] is False
     assert out["ref_unit"] == "bar" and out["zone"] == "normal"
     assert out["ref"] == pytest.approx(out["eds_ref"], rel=0.01) and 2.0 < out["ref"] < 5.0
-
-
-def test_verdicts_written_to_plant_nodes_the_tag_map_names(tmp_path):
-    """A plant with writable verdict nodes: the monitor writes them through its session (a user)."""
-    from dftwin.ddmodel.default import load_default_model
-
-    users = {"eds": "pw-for-tests"}
-
-    async def go():
-        port = _free_port()
-        srv, task = await _start(port, users=users)
-        idx = await srv.server.get_namespace_index("urn:dftwin:virtual-engine")
-        eds = await srv.machine.add_folder(ua.NodeId("Plant.Eds", idx), "Eds")
-        nodes = {}
-        for nid, v in (("Plant.Eds.engine_speed.Health", "unset"), ("Plant.Eds.Engine.Verdict", "unset"),
-                       ("Plant.Eds.charge_air_pressure.Reference", math.nan)):
-            var = await eds.add_variable(ua.NodeId(nid, idx), nid, v)
-            await var.set_writable()
-            nodes[nid] = var
-        tm = dataclasses.replace(load_tag_map(), publish={"health": "Plant.Eds.{name}.Health",
-                                                          "engine_verdict": "Plant.Eds.Engine.Verdict",
-                                                          "reference": "Plant.Eds.{name}.Reference"})
-        mon = Monitor(f"opc.tcp://127.0.0.1:{port}", tm, load_default_model(), tmp_path, max_wall=30.0, user="eds",
-                      password=users["eds"])
-        mtask = asyncio.create_task(mon.run())
-        await asyncio.wait_for(mon.connected.wait(), 15)
-        await asyncio.sleep(2.5)
-        got = {k: await v.read_value() for k, v in nodes.items()}
-        mon.stop()
-        s = await asyncio.wait_for(mtask, 20)
-        srv.stop()
-        await asyncio.wait_for(task, 10)
-        return got, s, mon
-
-    got, s, mon = asyncio.run(go())
+    # on the plant's nodes
+    got = out["plant"]
     assert got["Plant.Eds.engine_speed.Health"] == "normal" and got["Plant.Eds.Engine.Verdict"] == "none"
     assert 2.0 < got["Plant.Eds.charge_air_pressure.Reference"] < 5.0
     assert s["live"]["plant_verdict_writes"] >= 3
-    # the other keys of the pattern name nodes the plant lacks: reported once each, not retried forever
+    # the other signals of the patterns name nodes the plant lacks: reported once each, not retried forever
     refused = [e for e in mon.events if e["kind"] == "publish_refused"]
     assert refused and len(refused) == len({e["node"] for e in refused})
