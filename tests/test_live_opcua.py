@@ -288,3 +288,76 @@ def test_console_serves_the_page_and_live_state():
     assert s2["cycles"] > s1["cycles"] and len(s2["trends"]["engine_speed"]["value"]) > len(s1["trends"]["engine_speed"]["value"])
     assert s2["trends"]["engine_speed"]["unit"] == "rpm" and not s2["stale"]
     assert ack[0] == 200 and bad[0] == 404 and s3["alarms"][0]["acknowledged"]
+
+
+class _CuttableProxy:
+    """A TCP proxy 127.0.0.1:port -> the server, whose link can be cut and restored (a network drop
+    while the server runs on)."""
+
+    def __init__(self, target_port: int) -> None:
+        self.target, self.port = target_port, _free_port()
+        self.server, self.links = None, set()
+
+    async def _pipe(self, r, w):
+        try:
+            while data := await r.read(65536):
+                w.write(data)
+                await w.drain()
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            w.close()
+
+    async def _handle(self, cr, cw):
+        try:
+            sr, sw = await asyncio.open_connection("127.0.0.1", self.target)
+        except OSError:
+            cw.close()
+            return
+        self.links |= {cw, sw}
+        await asyncio.gather(self._pipe(cr, sw), self._pipe(sr, cw))
+        self.links -= {cw, sw}
+
+    async def open(self):
+        self.server = await asyncio.start_server(self._handle, "127.0.0.1", self.port)
+
+    async def cut(self):
+        self.server.close()
+        await self.server.wait_closed()
+        for w in list(self.links):
+            w.transport.abort()
+        self.links.clear()
+
+
+def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
+    """The link drops for 3 s while the engine runs on: stale, reconnect, the same EDS judges on (no restart)."""
+    from dftwin.ddmodel.default import load_default_model
+
+    async def go():
+        port = _free_port()
+        srv, task = await _start(port, tf=2.0)
+        proxy = _CuttableProxy(port)
+        await proxy.open()
+        mon = Monitor(f"opc.tcp://127.0.0.1:{proxy.port}", load_tag_map(), load_default_model(), tmp_path, max_wall=40.0,
+                      reconnect_delay=0.5)
+        mtask = asyncio.create_task(mon.run())
+        await asyncio.wait_for(mon.connected.wait(), 15)
+        await asyncio.sleep(2.0)
+        eds_before, t_cut, cycles_cut = mon.eds, mon.engine_time, mon.cycles
+        await proxy.cut()
+        await asyncio.sleep(3.0)  # > the 2 s stale timeout
+        down = (mon.stale, mon.cycles)
+        await proxy.open()
+        await asyncio.sleep(3.0)
+        mon.stop()
+        s = await asyncio.wait_for(mtask, 20)
+        await _stop(srv, task)
+        return s, mon, eds_before, t_cut, cycles_cut, down
+
+    s, mon, eds_before, t_cut, cycles_cut, (stale_down, cycles_down) = asyncio.run(go())
+    assert stale_down and cycles_down - cycles_cut <= 25  # judging stopped within the stale timeout (and no later)
+    assert s["live"]["eds_cycles"] > cycles_down + 10 and mon.engine_time > t_cut + 5.0  # judging again, time ran on
+    assert mon.eds is eds_before and s["earlier_runs"] == []  # the same EDS: no restart for a network drop
+    kinds = [e["kind"] for e in mon.events]
+    assert "connection_lost" in kinds and "data_stale" in kinds and "server_restarted" not in kinds
+    assert kinds.index("data_fresh", kinds.index("data_stale")) > kinds.index("data_stale")
