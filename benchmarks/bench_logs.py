@@ -33,6 +33,31 @@ def first_verdict(summary: dict, faulty_start: float = 10.0):
     return None, None, None
 
 
+SENSOR_CLASSES = ("sensor_abnormality", "sensor_failure")
+
+
+def online_verdicts(summary: dict, onset: float = 0.0) -> dict:
+    """Online: {(sensor, classification): first CF or None} of the detections and corrections from ``onset``."""
+    out: dict = {}
+    for d in summary.get("detections", []):
+        if d.get("classification") in SENSOR_CLASSES and d.get("signal") and d["time"] >= onset - 1e-9:
+            out.setdefault((d["signal"], d["classification"]), None)
+    for c in sorted(summary.get("corrections", []), key=lambda c: c["time"]):
+        k = (c["signal"], "sensor_abnormality")
+        if out.get(k) is None:
+            out[k] = float(c["factor"])
+    return out
+
+
+def offline_verdicts(summary: dict) -> dict:
+    """Offline: {(sensor, classification): first proposed CF or None} of the findings."""
+    out: dict = {}
+    for f in summary.get("findings", []):
+        if f["classification"] in SENSOR_CLASSES:
+            out[(f["signal"], f["classification"])] = f.get("cf_first")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=24)
@@ -44,9 +69,9 @@ def main(argv=None) -> int:
                     help="campaign families (comma separated)")
     a = ap.parse_args(argv)
     from dftwin.campaign.draw import draw_cases
-    from dftwin.campaign.run import _nominal
+    from dftwin.campaign.run import _engine_ref, _nominal
     from dftwin.ddmodel.default import load_default_model
-    from dftwin.logs.diagnose import diagnose_log
+    from dftwin.logs.diagnose import NoSteadyWindowError, diagnose_log
     from dftwin.logs.writer import write_log
     from dftwin.uds.simulation import run_scenario
 
@@ -56,7 +81,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as td:
         for i, case in enumerate(cases):
-            nominal = _nominal(case.mode, float(case.load), tuple(sorted(case.conditions.items()))) \
+            nominal = _nominal(_engine_ref(), case.mode, float(case.load), tuple(sorted(case.conditions.items()))) \
                 if case.needs_nominal() else None
             sc = case.scenario(nominal)
             onset = case.truth.get("onset") or 0.0
@@ -73,7 +98,11 @@ def main(argv=None) -> int:
                 off_sc = dataclasses.replace(sc, uds_enabled=False, duration=max(dur, sc.duration), name=f"{sc.name}-{tag}")
                 run_scenario(off_sc, run, show_progress=False)
                 p = write_log(run, "csv", interval=iv, statistic=stat, seed=i)
-                d = diagnose_log(p, run / "tags.toml", run / "diag", model=model, figures=False, progress=False)
+                try:
+                    d = diagnose_log(p, run / "tags.toml", run / "diag", model=model, figures=False, progress=False)
+                except NoSteadyWindowError as exc:
+                    print(f"{sc.name}-{tag}: {exc}", file=sys.stderr)
+                    d = argparse.Namespace(summary={"findings": []})
                 fs = d.summary["findings"]
                 first = min(fs, key=lambda f: f["first_time"]) if fs else None
                 corr = [f for f in fs if "proposed_cf" in f]
@@ -81,6 +110,12 @@ def main(argv=None) -> int:
                 cf_off = corr[0]["proposed_cf"] if corr and corr[0]["signal"] == s_off else None
                 row[tag] = [s_off, cf_off, first["classification"] if first else None,
                             [f["signal"] for f in fs]]
+                on_v, off_v = online_verdicts(on, onset), offline_verdicts(d.summary)
+                row[tag + "_sets"] = {"online": {f"{k[0]}:{k[1]}": v for k, v in on_v.items()},
+                                      "offline": {f"{k[0]}:{k[1]}": v for k, v in off_v.items()},
+                                      "same": set(on_v) == set(off_v),
+                                      "cf_ok": all(on_v[k] is None or off_v.get(k) is None
+                                                   or abs(off_v[k] / on_v[k] - 1) <= 0.005 for k in on_v)}
             rows.append(row)
             print(json.dumps(row), flush=True)
     wall = time.perf_counter() - t0
@@ -102,6 +137,9 @@ def main(argv=None) -> int:
         hit = sum(1 for r in faulty if r[tag][0] in r["faulty"])
         healthy = [r for r in rows if r["truth"] == "healthy"]
         fp = sum(1 for r in healthy if r[tag][0] is not None)
+        sets = [r[tag + "_sets"] for r in rows]
+        print(f"{tag}: same (sensor, classification) set as online {sum(x['same'] for x in sets)}/{len(rows)}; "
+              f"CFs within 0.5 % {sum(x['cf_ok'] for x in sets)}/{len(rows)}")
         print(f"{tag}: same first sensor as online {same}/{len(rows)}; CF within 0.5 % {cf_ok}/{n_cf}; "
               f"faulty sensor named first {hit}/{len(faulty)}; healthy with a finding {fp}/{len(healthy)}")
     print(f"wall {wall:.0f} s")

@@ -173,7 +173,15 @@ class EngineDiagnostics:
         self._lev = RingBuffer(k, n, np.int8, 0)
         self._win = RingBuffer(k, n, float, 0.0)   # raw readings over the steady window (CF estimates)
         spreads = [cfg.steady_spread_overrides.get(key, cfg.steady_spread) for key in cfg.steady_keys]
-        self._steady = SteadyDetector(k, spreads, cfg.load_tolerance, cfg.steady_keys,
+        # optional [steady] spread_window [s]: the spread test over a shorter stretch than the judgement window
+        # (the log path: a 1 s grid needs a 30-sample judgement window, the engine's steadiness is judged over
+        # the online window's time scale); default: the steady window
+        ks = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("spread_window", cfg.steady_window)) / cyc)))
+        # optional [steady] settle_window [s]: the settling tests (RD of the first vs the last third) over the
+        # last stretch of the window only (the log path: the online window's time span); default: the window
+        self._settle_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("settle_window",
+                                                                                    cfg.steady_window)) / cyc)))
+        self._steady = SteadyDetector(ks, spreads, cfg.load_tolerance, cfg.steady_keys,
                                       [cfg.steady_scale.get(key, 0.0) for key in cfg.steady_keys])
         self._rdbuf = RingBuffer(k, n, float, np.nan)  # RD over the steady window (settling test)
         self._fail = SensorFailureDetector(self.names, cfg)
@@ -551,11 +559,25 @@ class EngineDiagnostics:
         ms = self._model_sigma(set_key)[act]
         # (c) unsettled operation: change of the window RD from its first to its last third
         # from the raw readings, less what their noise alone moves the two thirds' means (3 sigma)
-        m = max(1, order.shape[0] // 3)
+        short = self._settle_cycles < order.shape[0]  # [steady] settle_window (the log path)
+        so = order[-self._settle_cycles:] if short else order
+        m = max(1, so.shape[0] // 3)
         with np.errstate(all="ignore"):
-            drift = np.abs(order[-m:, act].mean(axis=0) - order[:m, act].mean(axis=0)) / np.abs(ref)
+            drift = np.abs(so[-m:, act].mean(axis=0) - so[:m, act].mean(axis=0)) / np.abs(ref)
             drift_noise = 3.0 * (sig_abs[src] * math.sqrt(2.0 / m)) / np.abs(self._ref[src]) * np.abs(gain)
         drift = np.fmax(drift - np.where(np.isfinite(drift_noise), drift_noise, 0.0), 0.0)
+        if short:
+            # the rate is judged over the online time span, but a window must not straddle a step (a fault onset):
+            # what a straight line does not explain over the whole window, beyond the noise (2 x the RMS
+            # residual: about half a step anywhere in the window; 0 for a steady drift)
+            y = order[:, act]
+            xx = np.arange(y.shape[0], dtype=float) - 0.5 * (y.shape[0] - 1)
+            with np.errstate(all="ignore"):
+                slope = (xx @ (y - y.mean(axis=0))) / float(xx @ xx)
+                res = y - y.mean(axis=0) - np.outer(xx, slope)
+                excess = np.fmax(res.var(axis=0) - (sig_abs[src] * np.abs(gain) * np.abs(ref / self._ref[src])) ** 2, 0.0)
+                step = 2.0 * np.sqrt(excess) / np.abs(ref)
+            drift = np.fmax(drift, np.where(np.isfinite(step), step, 0.0))
         uns = hc.unsettled_factor * np.where(np.isfinite(drift), drift, 0.0)
         cov = cov_noise + np.diag(ms**2 + uns**2)
         cov_ref = cov_noise + np.diag((hc.kappa * ms) ** 2 + uns**2)
@@ -964,7 +986,10 @@ class EngineDiagnostics:
         """RD buffer in time order (oldest first) and the length of a third of it."""
         d = self._rdbuf.data
         p = self._rdbuf.pos
-        return np.concatenate((d[p:], d[:p])), max(1, d.shape[0] // 3)
+        order = np.concatenate((d[p:], d[:p]))
+        if self._settle_cycles < order.shape[0]:  # optional [steady] settle_window (the log path)
+            order = order[-self._settle_cycles:]
+        return order, max(1, order.shape[0] // 3)
 
     def _settled(self, pz: np.ndarray) -> bool:
         """True when the RD of every persistently deviating parameter is stable over the window."""

@@ -176,7 +176,9 @@ def eds_overrides(aligned: AlignedLog, tagmap: TagMap, not_logged: list[str]) ->
     over: dict = {
         "cycle": dt,
         "average_window": dt if avg else max(cfg.average_window, st["min_average_samples_inst"] * dt),
-        "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"]},
+        "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"],
+                   "spread_window": win if avg else min(win, max(cfg.steady_window, st["spread_window_samples_inst"] * dt)),
+                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt))},
         "load_exponent": tagmap.load_exponent,
     }
     notes = {}
@@ -282,7 +284,9 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     if figures:
         summary["figures"] = _figures(out, res, summary, aligned, eds)
         _atomic_json(out / "summary.json", summary)
-    if not summary["judged"]:
+    if not summary["judged"] and not summary["reference"]["outside_coverage_events"]:
+        # (outside the coverage of a log-trained reference the log is not bad data: judgement is suspended and
+        # the summary says so)
         raise NoSteadyWindowError(f"{log}: {summary['no_steady_window']} (the steady-state test of the EDS; "
                                   f"{out / 'summary.json'} and the time series say where it failed)")
     return DiagnosisResult(summary=summary, events=res["events"], out_dir=out, aligned=aligned)
@@ -414,6 +418,7 @@ def frozen_findings(raw, aligned: AlignedLog, m: TagMap, res: dict, eds, window:
     (``[failure.saturation]``) is not frozen.
     """
     cfg = eds.config
+    fst = log_settings()["eds"]
     mon = res["monitored"]
     out = []
     for sig, cs in raw.channels.items():
@@ -454,6 +459,15 @@ def frozen_findings(raw, aligned: AlignedLog, m: TagMap, res: dict, eds, window:
                 flips = np.count_nonzero(d[1:] * d[:-1] < 0)
                 noisy = (np.count_nonzero(d) >= 0.5 * d.size and flips >= cfg.noise_flip_fraction * max(1, np.count_nonzero(d))
                          and float(np.std(d)) >= 3.0 * max(res_step, 1e-12))
+                if not noisy:
+                    # the channel's own history: how often a live sample repeated the previous one (Laplace
+                    # estimate over up to `frozen_history_windows` windows before the run); a run of L repeats
+                    # that the live channel would show with a probability below `frozen_run_probability` is frozen
+                    hist = v[(t >= t[a] - fst["frozen_history_windows"] * window) & (t < t[a])]
+                    dh = np.diff(hist[np.isfinite(hist)])
+                    if dh.size >= fst["frozen_history_min_samples"]:
+                        p_same = (np.count_nonzero(dh == 0) + 1.0) / (dh.size + 2.0)
+                        noisy = (b - a) * math.log(p_same) < math.log(fst["frozen_run_probability"])
             if noisy or moved > max(cfg.frozen_reference_change, 3.0 * res_step / abs(val)):
                 out.append({"time": float(t[a]), "end": float(t[b]), "signal": sig, "classification": "sensor_failure",
                             "kind": "frozen", "value": val, "reference_moved": moved,
