@@ -63,7 +63,9 @@ def main(argv=None) -> int:
           f"{md['windows']} training windows; {cov['holdout']}")
     held = cov["heldout"]["2" if a.mode == "gas" else "1"]
     for o, e in sorted(held.items(), key=lambda kv: -kv[1]["max_abs_pct"]):
-        print(f"  {o:<28} held-out max {e['max_abs_pct']:6.2f} %  mean {e['mean_abs_pct']:6.2f} %  ({e['windows']} windows)")
+        print(f"  {o:<28} held-out max {e['max_abs_pct']:6.2f} %  mean {e['mean_abs_pct']:6.2f} %  ({e['windows']} windows); "
+              f"per plateau max {e['plateau_max_abs_pct']:5.2f} % ({e['plateaus']}); window scatter "
+              f"{e['window_scatter_pct']:.2f} %")
     worst = max(e["max_abs_pct"] for e in held.values())
     print(f"worst {worst:.2f} %; outputs within 1 %: {sum(e['max_abs_pct'] <= 1.0 for e in held.values())}/{len(held)}")
     return 0

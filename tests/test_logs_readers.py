@@ -202,3 +202,56 @@ def test_asof_property_fresh_or_missing(times, staleness, step):
         else:
             assert o == v[i] and t[i] <= g and g - t[i] <= staleness + 1e-9
             assert i == t.size - 1 or t[i + 1] > g
+
+
+_TOML_MAP = """
+[timestamp]
+columns = ["Date", "Time"]
+format = "%d.%m.%Y %H:%M:%S"
+timezone = "Europe/Oslo"
+[constants.mode]
+value = "diesel"
+source = "test"
+[[channels]]
+column = "LOAD"
+signal = "load"
+unit = "%"
+[[channels]]
+column = "SPEED"
+signal = "engine_speed"
+unit = "{speed_unit}"
+"""
+
+
+def _rows(n, start=0, step=1):
+    return [f"02.03.2026,08:{(start + i * step) // 60:02d}:{(start + i * step) % 60:02d},75.0,514.0" for i in range(n)]
+
+
+@pytest.mark.parametrize("case, rows, speed_unit, words", [
+    ("corrupt file", _rows(3)[:2] + ['02.03.2026,08:00:02,"75.0,514.0'], "rpm", r"log.csv: corrupt CSV near data row"),
+    ("missing mapped column", None, "rpm", r"log.csv: mapped column 'SPEED' not in the file"),
+    ("undeclared unit", _rows(3), "", r"map.toml: channel 'SPEED'.*unit missing"),
+    ("unit of the wrong kind", _rows(3), "degC", r"map.toml: channel 'SPEED'.*unit 'degC'"),
+    ("out of order", _rows(3) + _rows(1), "rpm", r"log.csv: row 4: column 'Date\+Time'.*out of order"),
+    ("duplicated", _rows(3) + _rows(3)[2:], "rpm", r"log.csv: row 4: column 'Date\+Time'.*duplicated"),
+    ("no steady window", _rows(20) + [r.replace(",75.0,", ",60.0,") for r in _rows(20, start=20)], "rpm",
+     r"log.csv: no steady window: the longest stretch .* is 20 s"),
+])
+def test_bad_data_exits_2_naming_file_row_or_column(tmp_path, capsys, case, rows, speed_unit, words):
+    """``dftwin diagnose`` on bad data: one line naming the file and the row or column, exit 2, nothing written."""
+    import re
+
+    from dftwin.cli import main
+
+    (tmp_path / "map.toml").write_text(_TOML_MAP.format(speed_unit=speed_unit))
+    p = tmp_path / "log.csv"
+    if rows is None:
+        p.write_text("Date,Time,LOAD\n" + "\n".join(r.rsplit(",", 1)[0] for r in _rows(40)) + "\n")
+    else:
+        p.write_text("Date,Time,LOAD,SPEED\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "diag"
+    code = main(["diagnose", str(p), "--tags", str(tmp_path / "map.toml"), "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, (case, err)
+    assert len(err.splitlines()) == 1 and re.search(words, err), (case, err)
+    assert not out.exists() or not any(out.iterdir())

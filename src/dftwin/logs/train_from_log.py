@@ -218,6 +218,23 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
                     errs[o].append(100.0 * abs(vals[o] - r[o]) / abs(r[o]))
         heldout[str(int(md))] = {o: {"max_abs_pct": float(max(e)), "mean_abs_pct": float(np.mean(e)), "windows": len(e)}
                                  for o, e in errs.items() if e}
+        # the same per held-out plateau (its steady mean against the prediction at its mean conditions: the error of
+        # the reference without the sampling noise of one window), and that noise: the scatter of the window means
+        # of a plateau about their plateau mean (pooled standard deviation, % of the value)
+        pm = g.groupby("plateau").mean(numeric_only=True)
+        for o, e in heldout[str(int(md))].items():
+            pe = []
+            for _, r in pm.iterrows():
+                vals, _ = model.predict_one({c: float(r[c]) for c in _INPUTS}, return_std=False)
+                pe.append(100.0 * abs(vals[o] - r[o]) / abs(r[o]))
+            e["plateau_max_abs_pct"] = float(max(pe))
+            e["plateaus"] = len(pe)
+        allw = win[win["mode"] == md]
+        for o, e in heldout[str(int(md))].items():
+            dev = allw[o] / allw.groupby("plateau")[o].transform("mean") - 1.0
+            n_p = allw.groupby("plateau")[o].size()
+            dof = int((n_p - 1).clip(lower=0).sum())
+            e["window_scatter_pct"] = float(100.0 * math.sqrt(float((dev**2).sum()) / dof)) if dof > 0 else None
     margins = st["condition_margin"]
     modes = {}
     for md, g in train.groupby("mode"):
