@@ -92,6 +92,18 @@ def main(argv=None) -> int:
     outputs = a.outputs.split(",") if a.outputs else [c for c in MONITORED if c in doe.columns]
     print(f"data: {src}: {len(doe)} rows, modes {sorted(doe['mode'].unique().tolist())}, {len(outputs)} outputs")
 
+    # 0. the shipped regressor: load-slice surfaces of every output, both modes ----------
+    if a.doe:
+        from dftwin.ddmodel.slicemodel import train_slice_model
+
+        try:
+            t0, c0 = time.perf_counter(), time.process_time()
+            train_slice_model(doe)
+            print(f"\n[training, load-slice surfaces (shipped regressor)] all outputs, both modes: "
+                  f"{time.perf_counter() - t0:.2f} s wall, {time.process_time() - c0:.2f} s CPU")
+        except Exception as exc:  # a design without condition samples per load level (e.g. Table 2)
+            print(f"\n[training, load-slice surfaces] not applicable to this DoE: {exc}")
+
     # 1. training --------------------------------------------------------------
     t0 = time.perf_counter()
     model = train_ddmodel(doe, outputs=outputs, restarts=a.restarts, seed=a.seed, progress=False, max_iter=a.max_iter,
@@ -102,7 +114,8 @@ def main(argv=None) -> int:
     per_restart = act["train_time"] / a.restarts
     print(f"\n[training] hidden={model.hidden}, max_iter={a.max_iter}, restarts={a.restarts}, workers={a.workers}")
     print(f"  {len(act)} active networks ({len(mf) - len(act)} inactive) in {total:.1f} s wall "
-          f"(target for all networks <= 120 s on 2 cores)")
+          f"(target for all networks <= 120 s on 2 cores: {'OK' if total <= 120.0 else 'ABOVE TARGET'}); "
+          f"sum over networks {act['train_time'].sum():.1f} s")
     print(f"  per network and restart: median {per_restart.median():.2f} s, max {per_restart.max():.2f} s "
           f"(diesel median {per_restart[act['mode'] == 1].median():.2f} s, gas {per_restart[act['mode'] == 2].median():.2f} s)")
     if "val_max_abs_pct_error" in act:

@@ -240,7 +240,11 @@ class EngineTwin:
         times = np.empty(steps)
         for k in range(steps):
             if load is not None:
-                self.load = np.broadcast_to(np.asarray(load(self.time), float), (self.batch,)).copy()
+                v = load(self.time)
+                if self.scalar and isinstance(v, (int, float)):  # the common case, without numpy's broadcasting
+                    self.load = np.array([float(v)])
+                else:
+                    self.load = np.broadcast_to(np.asarray(v, float), (self.batch,)).copy()
             out = self.step()
             times[k] = self.time
             for name in record:

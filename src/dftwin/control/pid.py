@@ -80,6 +80,12 @@ class PID:
         u_trial = p_d + trial
         drive = error * self.ki
         wind_up = ((u_trial > hi) & (drive > 0)) | ((u_trial < lo) & (drive < 0))
+        if xp.scalar:  # one loop on floats: the where / clip of the namespace, written out
+            i = self.integral if wind_up else trial
+            i = lo if i < lo else hi if i > hi else i
+            self.integral = i
+            u = p_d + i
+            return lo if u < lo else hi if u > hi else u
         self.integral = xp.clip(xp.where(wind_up, self.integral, trial), lo, hi)
         return xp.clip(p_d + self.integral, lo, hi)
 

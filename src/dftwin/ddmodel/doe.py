@@ -5,7 +5,10 @@ diesel mode 5 loads x 4 ambient x 4 coolant x 4 diesel LHV (GVU 5.92 bar, gas LH
 gas mode 5 loads x 4 ambient x 4 coolant x 3 GVU pressures x 4 gas LHV
 (diesel LHV 42.6 MJ/kg for the pilot) = 960 experiments. Each experiment is the
 settled closed loop of the twin (:func:`dftwin.twin.steady_state`), solved in
-batches over the batch axis, optionally in parallel worker processes.
+batches over the batch axis, optionally in parallel worker processes. The points of a
+batch (160) settle and stop together; up to :data:`TWIN_POINTS` points (several batches)
+share one twin, and a batch leaves it as soon as it has settled, with the values it would
+have had alone (numpy's per-call cost is paid once for many batches).
 
 ``design="default"`` (:func:`envelope_points`) covers the whole operating envelope: a
 load grid from 10 to 110 % (every 2.5 %) in both modes and, at every load, a scrambled Sobol
