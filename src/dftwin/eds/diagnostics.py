@@ -44,6 +44,7 @@ from .failures import (
 from .hypotheses import decide, load_hypothesis_config
 from .health import HealthTracker
 from .isolation import is_mechanical
+from .lag import LagMonitor
 from .monitoring import ZONE_NAMES, RingBuffer
 from .signatures import load_shipped
 from .steady import SteadyDetector
@@ -174,7 +175,15 @@ class EngineDiagnostics:
         self._lev = RingBuffer(k, n, np.int8, 0)
         self._win = RingBuffer(k, n, float, 0.0)   # raw readings over the steady window (CF estimates)
         spreads = [cfg.steady_spread_overrides.get(key, cfg.steady_spread) for key in cfg.steady_keys]
-        self._steady = SteadyDetector(k, spreads, cfg.load_tolerance, cfg.steady_keys,
+        # optional [steady] spread_window [s]: the spread test over a shorter stretch than the judgement window
+        # (the log path: a 1 s grid needs a 30-sample judgement window, the engine's steadiness is judged over
+        # the online window's time scale); default: the steady window
+        ks = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("spread_window", cfg.steady_window)) / cyc)))
+        # optional [steady] settle_window [s]: the settling tests (RD of the first vs the last third) over the
+        # last stretch of the window only (the log path: the online window's time span); default: the window
+        self._settle_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("settle_window",
+                                                                                    cfg.steady_window)) / cyc)))
+        self._steady = SteadyDetector(ks, spreads, cfg.load_tolerance, cfg.steady_keys,
                                       [cfg.steady_scale.get(key, 0.0) for key in cfg.steady_keys])
         self._rdbuf = RingBuffer(k, n, float, np.nan)  # RD over the steady window (settling test)
         self._fail = SensorFailureDetector(self.names, cfg)
@@ -182,6 +191,13 @@ class EngineDiagnostics:
         self._position_idx = [(self.index[p], a) for p, a in
                               cfg.raw.get("failure", {}).get("position_feedback", {}).items() if p in self.index]
         self._act = ActuatorMonitor(cfg)
+        lg = cfg.raw.get("lag", {})
+        pairs = [(self.index[a], self.index[b], a, b) for a, b in lg.get("pairs", {}).items()
+                 if a in self.index and b in self.index]
+        self._lag = LagMonitor(pairs, cfg.cycle, float(lg.get("window", 30.0)), float(lg.get("max_lag", 5.0)),
+                               float(lg.get("min_lag", 0.5)), float(lg.get("max_ratio", 0.7)),
+                               float(lg.get("min_change", 0.03)))
+        self._delay_reported: set[str] = set()
 
         # ------------------------------------------------ competing hypotheses (docs/eds.md)
         raw = cfg.raw if "hypotheses" in cfg.raw else {**load_eds_config().raw, **cfg.raw}
@@ -245,6 +261,8 @@ class EngineDiagnostics:
         self._bands = None
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
+        self._first_demand: float | None = None
+        self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
 
@@ -447,6 +465,9 @@ class EngineDiagnostics:
             self._failure_events(t, changed, v, ref, events)
         for name, faulty, err in self._act.update(t, actuators, self.imposed):
             self._actuator_event(t, name, faulty, err, events)
+        if self._lag.pairs:
+            for got in self._lag.update(t, v, self._load_change_t):
+                self._lag_event(t, *got, events)
 
         # ------------------------------------------------ steady state, moving average, EC / RD / zones
         if self._state == "imposing" and self._steady.mode is not None and (
@@ -456,6 +477,8 @@ class EngineDiagnostics:
         self._ma.push(v)
         ma = self._ma.mean()
         self._steady.update(t, load, mode, ma[self._key_idx])
+        if self._first_demand is None:
+            self._first_demand = self._steady.demand_since
         if self._steady.restarted:
             self._lev.reset()
             self._win.reset()
@@ -582,11 +605,25 @@ class EngineDiagnostics:
         ms = self._model_sigma(set_key)[act]
         # (c) unsettled operation: change of the window RD from its first to its last third
         # from the raw readings, less what their noise alone moves the two thirds' means (3 sigma)
-        m = max(1, order.shape[0] // 3)
+        short = self._settle_cycles < order.shape[0]  # [steady] settle_window (the log path)
+        so = order[-self._settle_cycles:] if short else order
+        m = max(1, so.shape[0] // 3)
         with np.errstate(all="ignore"):
-            drift = np.abs(order[-m:, act].mean(axis=0) - order[:m, act].mean(axis=0)) / np.abs(ref)
+            drift = np.abs(so[-m:, act].mean(axis=0) - so[:m, act].mean(axis=0)) / np.abs(ref)
             drift_noise = 3.0 * (sig_abs[src] * math.sqrt(2.0 / m)) / np.abs(self._ref[src]) * np.abs(gain)
         drift = np.fmax(drift - np.where(np.isfinite(drift_noise), drift_noise, 0.0), 0.0)
+        if short:
+            # the rate is judged over the online time span, but a window must not straddle a step (a fault onset):
+            # what a straight line does not explain over the whole window, beyond the noise (2 x the RMS
+            # residual: about half a step anywhere in the window; 0 for a steady drift)
+            y = order[:, act]
+            xx = np.arange(y.shape[0], dtype=float) - 0.5 * (y.shape[0] - 1)
+            with np.errstate(all="ignore"):
+                slope = (xx @ (y - y.mean(axis=0))) / float(xx @ xx)
+                res = y - y.mean(axis=0) - np.outer(xx, slope)
+                excess = np.fmax(res.var(axis=0) - (sig_abs[src] * np.abs(gain) * np.abs(ref / self._ref[src])) ** 2, 0.0)
+                step = 2.0 * np.sqrt(excess) / np.abs(ref)
+            drift = np.fmax(drift, np.where(np.isfinite(step), step, 0.0))
         uns = hc.unsettled_factor * np.where(np.isfinite(drift), drift, 0.0)
         cov = cov_noise + np.diag(ms**2 + uns**2)
         cov_ref = cov_noise + np.diag((hc.kappa * ms) ** 2 + uns**2)
@@ -647,12 +684,23 @@ class EngineDiagnostics:
         ep = self._ep
         mode_name = MODE_NAMES.get(self._mode or 1, "diesel")
         since = t - self._steady.demand_since
-        if since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and self._ep.onset is None:
+        # (the start of the EDS on a running engine is not a load change)
+        settling = (since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and not ep.corrected
+                    and self._steady.demand_since != self._first_demand)
+        if settling and ep.onset is None:
             return  # the slow loops (EWG, turbocharger) still settle after a load change: no judgement yet
         dec, act = self._decide(mode_name)
         if dec is None:
             return
         self.last_decision = dec
+        if settling and not self._settling_conclusive(t, dec):
+            # a deviation while the slow loops still settle (the EWG, the turbocharger and the exhaust
+            # temperatures creep for tens of seconds after the end of a load ramp): only one sensor whose
+            # fitted error holds still counts; anything else waits, silently, for the settled engine
+            # (no 'unexplained' warning, no fallback rule, no multi-sensor fit on a moving pattern)
+            self._det_since = None
+            self._winner = None
+            return
         if not dec.detected:
             # not significant: no judgement (the episode ends when every parameter is back in its
             # normal band over a whole window, the confirmation of the paper)
@@ -719,6 +767,31 @@ class EngineDiagnostics:
                     self._announce_h(t, s, th, sg, dec, events)
         effects = {e.sensor: e for e in self.knowledge.for_mode(self._mode or 1)}
         self._act_on(t, sensors[pick], best.theta[pick], best.sigma[pick], effects.get(sensors[pick]), events)
+
+    def _settling_conclusive(self, t: float, dec) -> bool:
+        """While the engine settles: True when one single-sensor hypothesis wins and its fitted error holds still.
+
+        A sensor bias gives a constant error; a settling engine a decaying pattern, which a sensor (or a
+        set of sensors) may fit for a moment. The winner's size must agree, within
+        max(settle_theta_fraction x |theta|, 3 sigma), with its size ``settle_confirm`` s earlier
+        (eds.toml [settling])."""
+        best = dec.best
+        if not (dec.isolated and best is not None and best.kind == "sensor" and best.theta):
+            self._settle_hist = []
+            return False
+        th, sg = float(best.theta[0]), float(best.sigma[0])
+        hist = self._settle_hist
+        if hist and hist[-1][0] != best.name:
+            hist.clear()
+        hist.append((best.name, t, th))
+        st = self.config.raw.get("settling", {})
+        confirm = float(st.get("confirm", 5.0))
+        frac = float(st.get("theta_fraction", 0.1))
+        old = [x for x in hist if t - x[1] >= confirm - _EPS]
+        if not old:
+            return False
+        del hist[: len(old) - 1]  # keep the latest one old enough and the newer ones
+        return abs(th - old[-1][2]) <= max(frac * abs(th), 3.0 * sg)
 
     def _upstream(self, targets) -> str:
         """The sensor of ``targets`` feeding the most upstream controller (governor, EWG, GVU, none)."""
@@ -1002,7 +1075,10 @@ class EngineDiagnostics:
         """RD buffer in time order (oldest first) and the length of a third of it."""
         d = self._rdbuf.data
         p = self._rdbuf.pos
-        return np.concatenate((d[p:], d[:p])), max(1, d.shape[0] // 3)
+        order = np.concatenate((d[p:], d[:p]))
+        if self._settle_cycles < order.shape[0]:  # optional [steady] settle_window (the log path)
+            order = order[-self._settle_cycles:]
+        return order, max(1, order.shape[0] // 3)
 
     def _settled(self, pz: np.ndarray) -> bool:
         """True when the RD of every persistently deviating parameter is stable over the window."""
@@ -1209,6 +1285,26 @@ class EngineDiagnostics:
                        f"{name}: sensor failure, excessive noise (std {sig[i]:.4g} {SIGNALS[name].unit if name in SIGNALS else ''}, "
                        f"{sig[i] / self._noise_abs[i]:.0f}x its transmitter class): excluded from the diagnosis; "
                        f"{self.knowledge.maintenance(name)}", message=True, classification="sensor_failure", failure="noise")
+
+    def _lag_event(self, t: float, sensor: str, partner: str, tau: float, ratio: float, since: float, events) -> None:
+        """A sensor found reading late on a load change: one detection per cause, no correction."""
+        if not self._lag.significant(tau, ratio):
+            self._delay_reported.discard(sensor)  # reads in time again: a later delay is a new cause
+            return
+        if sensor in self._delay_reported or sensor in self._failed_sensors():
+            return
+        t_from = since - self._lag.max_lag
+        if self._last_action >= t_from or any(d["signal"] == sensor and d["time"] >= t_from for d in self.detections[-20:]):
+            return  # the window holds a correction step or a detected fault of the sensor: its shape is not a delay
+        self._delay_reported.add(sensor)
+        self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "delay",
+                                "deviation": _NAN, "delay": tau, "residual_ratio": ratio, "partner": partner})
+        self._emit(events, t, "EDS", "detection", sensor, "warning",
+                   f"{self._label(sensor)} reads late: it follows the {partner.replace('_', ' ')} {tau:.1f} s behind on the "
+                   f"load change at {since:.0f} s (fit residual {ratio:.2f} of the unshifted one): a slow transmitter "
+                   f"(damping, impulse line) or signal delay; no correction (a delay is not a bias); "
+                   f"{self.knowledge.maintenance(sensor)}", message=True, classification="sensor_abnormality",
+                   failure="delay", delay=tau)
 
     def _actuator_event(self, t: float, name: str, faulty: bool, err: float, events) -> None:
         if faulty:
