@@ -214,15 +214,27 @@ def test_train_ddmodel_restarts_default_is_the_cli_default():
 
 # ---------------------------------------------------------------- the 6L50DF
 @pytest.fixture(scope="module")
-def both_steady():
+def both_steady(tmp_path_factory):
+    """Settled 9L50DF, shipped 6L50DF, and the 6L50DF scaled now from the 9L50DF's current file by
+    tools/scale_engine.py ("scaled": the scaling law, whatever the 9L50DF's calibration)."""
+    import importlib.util
+
     from dftwin import OperatingPoint
+    from dftwin.engine.spec import EngineSpec
     from dftwin.twin import steady_state
 
+    spec = importlib.util.spec_from_file_location("scale_engine", ROOT / "tools" / "scale_engine.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    f = tmp_path_factory.mktemp("scaled") / "engine.toml"
+    f.write_text(tool.scale_spec(resolve(DEFAULT).spec.read_text(encoding="utf-8")), encoding="utf-8")
     pts = [OperatingPoint(m, l) for m in ("diesel", "gas") for l in (100.0, 50.0)]
     out = {}
     for name in ("9L50DF", "6L50DF"):
         with using(name):
             out[name] = steady_state(pts)
+    with using("6L50DF"):
+        out["scaled"] = steady_state(pts, spec=EngineSpec.load(f))
     return out
 
 
@@ -235,12 +247,20 @@ def test_6l_rated_power_and_bmep(both_steady):
 
 
 def test_6l_same_cylinder_scaled_gas_path(both_steady):
-    s6, s9 = both_steady["6L50DF"], both_steady["9L50DF"]
+    """The scaling law: the same cylinder gives the same intensive quantities, flows x 6/9."""
+    s6, s9 = both_steady["scaled"], both_steady["9L50DF"]
     for k in ("max_cylinder_pressure", "charge_air_pressure", "turbine_inlet_temperature", "lambda", "bsfc", "bsec"):
         np.testing.assert_allclose(s6[k], s9[k], rtol=0.01, err_msg=k)
     np.testing.assert_allclose(s6["charge_air_mass_flow"] / s9["charge_air_mass_flow"], 6 / 9, rtol=0.01)
     # the same tip speed on a smaller wheel: the turbocharger turns sqrt(9/6) faster
     np.testing.assert_allclose(s6["turbocharger_speed"] / s9["turbocharger_speed"], (9 / 6) ** 0.5, rtol=0.01)
+
+
+def test_shipped_6l_is_the_scaled_9l(both_steady):
+    """The shipped 6L50DF files are tools/scale_engine.py's output for the 9L50DF's current
+    calibration; if not, run it and rebuild the 6L50DF model (docs/twin.md, Engines)."""
+    for k in ("brake_power", "max_cylinder_pressure", "charge_air_pressure", "bsfc", "bsec", "charge_air_mass_flow"):
+        np.testing.assert_allclose(both_steady["6L50DF"][k], both_steady["scaled"][k], rtol=0.01, err_msg=k)
 
 
 def test_6l_validates_against_its_reference():
