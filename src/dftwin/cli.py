@@ -416,7 +416,10 @@ def cmd_validate(args) -> int:
 
     eng = active()
     df = validation_table(eng)
-    print(f"dftwin {eng.label} twin against {eng.reference.name} (bands are estimates, values as sourced in that file)")
+    ref = eng.reference
+    with _suppress():  # a shipped file by its place in the package (data/...), a user's by its path
+        ref = Path("data") / ref.relative_to(Path(__file__).resolve().parent / "data")
+    print(f"dftwin {eng.label} twin against {ref} (bands: estimates, sources in the file)")
     print(format_validation(df))
     if args.csv:
         atomic_write(args.csv, lambda t: df.to_csv(t, index=False))
