@@ -419,7 +419,7 @@ def cmd_validate(args) -> int:
     ref = eng.reference
     with _suppress():  # a shipped file by its place in the package (data/...), a user's by its path
         ref = Path("data") / ref.relative_to(Path(__file__).resolve().parent / "data")
-    print(f"dftwin {eng.label} twin against {ref} (bands: estimates, sources in the file)")
+    print(f"dftwin {eng.label} twin against {ref} (bands are estimates, sourced there)")
     print(format_validation(df))
     if args.csv:
         atomic_write(args.csv, lambda t: df.to_csv(t, index=False))
