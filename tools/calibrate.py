@@ -7,15 +7,15 @@ centre of every reference band (``reference_9l50df.toml``) and on the paper's
 BSFC 190 g/kWh (diesel) and BSEC 7300 kJ/kWh (gas) at MCR. Prints the tuned
 values; an engineer copies them into the data files (with their tags).
 
-Run: ``python tools/calibrate.py [--iterations N]`` (a few minutes on 2 cores).
+Run: ``python tools/calibrate.py [--iterations N]`` (a few minutes on 2 cores). Another engine
+data set: ``DFTWIN_ENGINE=6L50DF python tools/calibrate.py`` (its engine, ECS and reference files,
+:mod:`dftwin.engines`).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
-import tomllib
-from importlib import resources
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -24,9 +24,10 @@ from dftwin.control.tables import load_ecs_config
 from dftwin.engine.spec import EngineSpec
 from dftwin.operating_point import OperatingPoint
 from dftwin.twin import EngineTwin
+from dftwin.validation import load_reference
 
 LOADS = [100.0, 85.0, 75.0, 50.0, 25.0]
-REF = tomllib.loads(resources.files("dftwin.data").joinpath("reference_9l50df.toml").read_text())
+REF = load_reference()  # of the engine in force ($DFTWIN_ENGINE, default 9L50DF)
 
 # (section path, key, low, high)
 PARAMS = [
