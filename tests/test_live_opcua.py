@@ -330,7 +330,8 @@ class _CuttableProxy:
 
 
 def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
-    """The link drops for 3 s while the engine runs on: stale, reconnect, the same EDS judges on (no restart)."""
+    """The link drops for 3 s while the engine runs on: stale, reconnect, the same EDS judges on (no restart);
+    the monitor's verdict nodes say their values are only the last usable ones meanwhile."""
     from dftwin.ddmodel.default import load_default_model
 
     async def go():
@@ -338,23 +339,38 @@ def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
         srv, task = await _start(port, tf=2.0)
         proxy = _CuttableProxy(port)
         await proxy.open()
-        mon = Monitor(f"opc.tcp://127.0.0.1:{proxy.port}", load_tag_map(), load_default_model(), tmp_path, max_wall=40.0,
-                      reconnect_delay=0.5)
+        purl = f"opc.tcp://127.0.0.1:{_free_port()}"
+        mon = Monitor(f"opc.tcp://127.0.0.1:{proxy.port}", load_tag_map(), load_default_model(), tmp_path, max_wall=50.0,
+                      reconnect_delay=0.5, publish={"url": purl})
         mtask = asyncio.create_task(mon.run())
-        await asyncio.wait_for(mon.connected.wait(), 15)
+        await asyncio.wait_for(mon.connected.wait(), 30)
         await asyncio.sleep(2.0)
+
+        async def verdict_status():  # what a client of the monitor's own server sees
+            async with Client(purl, timeout=5) as c:
+                idx = await c.get_namespace_index("urn:dftwin:monitor")
+                dv = await c.get_node(_nid("Monitor.Health.engine_speed", idx)).read_data_value(raise_on_bad_status=False)
+                stale = await c.get_node(_nid("Monitor.DataStale", idx)).read_value()
+                return dv.StatusCode.name, dv.Value.Value, stale
+
+        up = await verdict_status()
         eds_before, t_cut, cycles_cut = mon.eds, mon.engine_time, mon.cycles
         await proxy.cut()
         await asyncio.sleep(3.0)  # > the 2 s stale timeout
         down = (mon.stale, mon.cycles)
+        during = await verdict_status()
         await proxy.open()
         await asyncio.sleep(3.0)
+        after = await verdict_status()
         mon.stop()
         s = await asyncio.wait_for(mtask, 20)
         await _stop(srv, task)
-        return s, mon, eds_before, t_cut, cycles_cut, down
+        return s, mon, eds_before, t_cut, cycles_cut, down, (up, during, after)
 
-    s, mon, eds_before, t_cut, cycles_cut, (stale_down, cycles_down) = asyncio.run(go())
+    s, mon, eds_before, t_cut, cycles_cut, (stale_down, cycles_down), (up, during, after) = asyncio.run(go())
+    # the monitor's verdict server: Good, then UncertainLastUsableValue while the plant's data are stale, Good again
+    assert up == ("Good", "normal", False) and after == ("Good", "normal", False)
+    assert during == ("UncertainLastUsableValue", "normal", True)
     assert stale_down and cycles_down - cycles_cut <= 25  # judging stopped within the stale timeout (and no later)
     assert s["live"]["eds_cycles"] > cycles_down + 10 and mon.engine_time > t_cut + 5.0  # judging again, time ran on
     assert mon.eds is eds_before and s["earlier_runs"] == []  # the same EDS: no restart for a network drop

@@ -162,6 +162,7 @@ class VerdictServer:
         self._vars: dict[str, object] = {}
         self._last: dict[str, object] = {}
         self._task = None
+        self._stale = False
         self.heartbeat = 0
 
     async def start(self) -> None:
@@ -212,22 +213,32 @@ class VerdictServer:
         return out
 
     async def refresh(self) -> None:
-        """Write what changed since the last refresh (the engine time last)."""
+        """Write what changed since the last refresh (the engine time last).
+
+        While the plant's data are stale every value but ``DataStale`` and ``Source`` carries the
+        status ``UncertainLastUsableValue`` (the EDS is not judging); Good again when fresh.
+        """
         from asyncua import ua
 
         vals = flatten(verdict_state(self.mon), self.map["nodes"], self.mon.url)
         stamp = datetime.now(timezone.utc)
-        tkey = self.map["nodes"]["engine_time"]
+        n = self.map["nodes"]
+        tkey = n["engine_time"]
+        stale = bool(self.mon.stale) and self.mon.cycles > 0
+        rewrite = stale != self._stale
+        self._stale = stale
+        always_good = {n["stale"], n["source"]}
         for nid in [k for k in vals if k != tkey] + [tkey]:
             v = vals[nid]
             old = self._last.get(nid, _MISSING)
-            if old is not _MISSING and _same(old, v):
+            if not rewrite and old is not _MISSING and _same(old, v):
                 continue
             var = self._vars.get(nid)
             if var is None:
                 continue
-            await self.server.write_attribute_value(var.nodeid, ua.DataValue(_variant(ua, v), SourceTimestamp=stamp,
-                                                                               ServerTimestamp=stamp))
+            code = ua.StatusCodes.UncertainLastUsableValue if stale and nid not in always_good else ua.StatusCodes.Good
+            await self.server.write_attribute_value(var.nodeid, ua.DataValue(_variant(ua, v), StatusCode=ua.StatusCode(code),
+                                                                               SourceTimestamp=stamp, ServerTimestamp=stamp))
             self._last[nid] = v
         self.heartbeat += 1
         await self.server.write_attribute_value(self._vars[self.map["nodes"]["heartbeat"]].nodeid,
