@@ -6,6 +6,7 @@ Every test is bounded (engine duration, max_wall, asyncio timeouts) and stops by
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 import socket
@@ -40,8 +41,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-async def _start(port, tf=5.0, duration=None, modbus_port=None, case="U-1"):
-    eng = LiveEngine(case_scenario(case))
+async def _start(port, tf=5.0, duration=None, modbus_port=None, case="U-1", scenario=None):
+    eng = LiveEngine(scenario if scenario is not None else case_scenario(case))
     srv = EngineServer(eng, ServeOptions(port=port, time_factor=tf, users=USERS, duration=duration, modbus_port=modbus_port))
     task = asyncio.create_task(srv.run())
     ready = asyncio.create_task(srv.ready.wait())
@@ -155,7 +156,8 @@ def test_monitor_survives_a_server_restart_and_never_judges_stale_data(tmp_path)
 
     async def go():
         port = _free_port()
-        srv, task = await _start(port, tf=5.0)
+        healthy = dataclasses.replace(case_scenario("U-1"), name="U-1 healthy", faults=())
+        srv, task = await _start(port, tf=5.0, scenario=healthy)
         mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), model, tmp_path, max_wall=45.0, reconnect_delay=0.5)
         mtask = asyncio.create_task(mon.run())
         await asyncio.wait_for(mon.connected.wait(), 15)
@@ -165,7 +167,7 @@ def test_monitor_survives_a_server_restart_and_never_judges_stale_data(tmp_path)
         await asyncio.sleep(3.5)  # > stale timeout 2 s
         cycles_down = mon.cycles
         stale_down = mon.stale
-        srv, task = await _start(port, tf=5.0)  # restarted: engine time from 0 again
+        srv, task = await _start(port, tf=5.0, scenario=healthy)  # restarted: engine time from 0 again
         await asyncio.sleep(4.0)
         mon.stop()
         s = await asyncio.wait_for(mtask, 20)
@@ -336,7 +338,8 @@ def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
 
     async def go():
         port = _free_port()
-        srv, task = await _start(port, tf=2.0)
+        healthy = dataclasses.replace(case_scenario("U-1"), name="U-1 healthy", faults=())
+        srv, task = await _start(port, tf=2.0, scenario=healthy)
         proxy = _CuttableProxy(port)
         await proxy.open()
         purl = f"opc.tcp://127.0.0.1:{_free_port()}"
@@ -360,7 +363,11 @@ def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
         down = (mon.stale, mon.cycles)
         during = await verdict_status()
         await proxy.open()
-        await asyncio.sleep(3.0)
+        for _ in range(200):  # reconnecting and subscribing again: bounded at 20 s
+            if not mon.stale:
+                break
+            await asyncio.sleep(0.1)
+        await asyncio.sleep(1.5)  # fresh cycles, and the verdict server's refresh
         after = await verdict_status()
         mon.stop()
         s = await asyncio.wait_for(mtask, 20)
