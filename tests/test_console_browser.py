@@ -25,7 +25,7 @@ import pytest
 
 pytest.importorskip("asyncua", reason="the optional extra 'live' (asyncua) is not installed")
 
-INSTALL = "(command -v chromium || (apt-get update && apt-get install -y chromium))"
+INSTALL = "bash tools/install_chromium.sh (as root on Debian: apt-get install -y chromium)"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
