@@ -242,11 +242,11 @@ def format_score(sc: dict[str, Any], legend: bool = True) -> str:
              f"{a['healthy_false']['false_ewg_imposed']}, AMS alarm {a['healthy_false']['false_alarm']} "
              f"(of {a['healthy_runs']})"]
     if a["degradation_runs"]:
-        extra.append(f"degradations ({a['degradation_runs']} runs): right component "
-                     f"{_p(a['degradation_component_ok_pct'])} % of {a['mechanical_runs']} alone; wrong CFs in "
-                     f"{a['degradation_wrong_cf_runs']} runs; sensor fault isolated "
-                     f"{_p(a['degradation_sensor_isolated_pct'])} % of {a['degradation_sensor_runs']} during a "
-                     f"degradation (component named {_p(a['degradation_sensor_component_pct'])} %)")
+        extra += [f"degradations ({a['degradation_runs']} runs): right component "
+                  f"{_p(a['degradation_component_ok_pct'])} % of {a['mechanical_runs']} alone; wrong CFs in "
+                  f"{a['degradation_wrong_cf_runs']} runs;",
+                  f"  with a sensor fault: sensor isolated {_p(a['degradation_sensor_isolated_pct'])} % of "
+                  f"{a['degradation_sensor_runs']}, component named {_p(a['degradation_sensor_component_pct'])} %"]
     lines += extra
     if legend:
         lines += list(LEGEND)
