@@ -204,6 +204,52 @@ def test_a_degradation_alone_never_gets_a_sensor_beside_it(theta, seed):
     assert dec.best.kind == "degradation"
 
 
+@given(st.floats(0.03, 0.5), st.integers(0, 10_000), st.sampled_from(sorted(_cfg().signature_error_by)))
+@settings(max_examples=40, deadline=None)
+def test_no_sensor_beside_a_degradation_within_its_measured_signature_error(theta, seed, component):
+    """With a component's measured signature error (eds.toml [hypotheses.signature_error_by]), a
+    pure degradation pattern off its signature by up to that error on every parameter never gets
+    a sensor fault beside it."""
+    cfg = _cfg()
+    eps = cfg.signature_error_by[component]
+    n = 6
+    chol = np.eye(n) * 0.002
+    hyps, _ = _with_degradation(n)
+    hyps[-1] = (component, *hyps[-1][1:])
+    rng = np.random.default_rng(seed)
+    sizes, curve = hyps[-1][3], hyps[-1][4]
+    i = int(np.clip(np.searchsorted(sizes, theta) - 1, 0, sizes.size - 2))
+    w = (theta - sizes[i]) / (sizes[i + 1] - sizes[i])
+    mis = 1.0 + eps * rng.uniform(-1.0, 1.0, size=n)
+    r = ((1 - w) * curve[i] + w * curve[i + 1]) * mis + rng.normal(size=n) * 0.002
+    dec = decide(r, chol, hyps, cfg.priors, cfg)
+    assert dec.background is None  # never a sensor beside the degradation
+    if eps <= 0.25:
+        # still recognisably the degradation (a component whose off-grid response differs by up to
+        # 72-100 %, gas-mode air filter and compressor, may be any pattern at all)
+        assert dec.best.kind == "degradation"
+
+
+def test_measured_signature_error_lets_a_sensor_fault_on_the_same_reading_be_isolated():
+    """A 3 % sensor bias on a reading the degradation moves by +8 % (the diesel boost case): within
+    the blanket 15 % signature error the degradation alone passes, with a measured 5 % it does not,
+    and the sensor is fitted beside the degradation."""
+    n = 6
+    chol = np.eye(n) * 0.002
+    hyps, _ = _with_degradation(n)
+    sizes, curve = hyps[-1][3], hyps[-1][4]
+    v = curve[2] / 0.12  # the direction of the response (on the curve between breakpoints 0.1 and 1)
+    r = 0.08 / v[0] * v  # a degradation moving parameter 0 by +8 %
+    r[0] += 0.03
+    blanket = _cfg(signature_error=0.15)
+    dec = decide(r, chol, hyps, blanket.priors, blanket)
+    assert dec.background is None  # the blanket error hides the sensor fault
+    measured = _cfg(signature_error_by={"comp": 0.05})
+    dec = decide(r, chol, hyps, measured.priors, measured)
+    assert dec.background is not None and dec.background.targets == ("comp",)
+    assert dec.best.targets == ("s0",) and dec.best.theta[0] == pytest.approx(0.03, abs=0.005)
+
+
 def test_health_tracker_trend():
     from dftwin.eds.health import HealthTracker
 
@@ -217,3 +263,19 @@ def test_health_tracker_trend():
     assert s["severity"] == pytest.approx(0.0975) and s["health"] == pytest.approx(1 - 0.0975)
     assert s["alarmed_at"] == 80.0 and s["first_seen"] == 10.0
     assert len(s["history"]) == 20  # one point per 5 s interval
+
+
+def test_measure_signature_error_rejects_a_bad_floor(capsys):
+    from dftwin.eds.measure_signature_error import main
+
+    assert main(["--floor", "2"]) == 2
+    assert "--floor" in capsys.readouterr().err
+
+
+def test_signature_error_by_component_is_read_and_range_checked():
+    from dftwin.errors import DataFileError
+
+    cfg = _cfg()
+    assert set(cfg.signature_error_by) >= {"compressor", "turbine", "turbine_nozzle", "injectors"}
+    with pytest.raises(DataFileError, match="signature_error_by"):
+        _cfg(signature_error_by={"turbine": 1.5})

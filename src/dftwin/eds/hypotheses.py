@@ -158,6 +158,18 @@ def _response(sizes: np.ndarray, pw: np.ndarray, theta: float) -> np.ndarray:
     return (1.0 - w) * pw[i] + w * pw[i + 1]
 
 
+def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray) -> np.ndarray:
+    """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter: eps x |pred|.
+
+    ``eps`` is the component's measured signature error (``cfg.signature_error_by``, from
+    ``python -m dftwin.eds.measure_signature_error``) for a degradation listed there, else the
+    blanket ``cfg.signature_error``.
+    """
+    by = getattr(cfg, "signature_error_by", None) or {}
+    eps = by.get(name, cfg.signature_error) if kind == "degradation" else cfg.signature_error
+    return eps * np.abs(pred)
+
+
 def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str, ...], np.ndarray, np.ndarray]],
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
            full: bool = True, pairs: list | None = None) -> Decision:
@@ -240,9 +252,12 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     def consistent(mem: list[int], ths: list[float]) -> bool:
         """The set's own cost, with the signatures' error, within the chi-square quantile."""
         pred = np.zeros(n)
+        var = np.zeros(n)
         for m, th in zip(mem, ths):
-            pred = pred + _response(hyps[m][3], hyps[m][4], th)
-        cov = chol @ chol.T + np.diag((cfg.signature_error * pred) ** 2)
+            part = _response(hyps[m][3], hyps[m][4], th)
+            pred = pred + part
+            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part) ** 2
+        cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
             j_aug = float(res @ np.linalg.solve(cov, res))
@@ -361,16 +376,20 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     # consistency, with the signatures' own error: eps x the predicted deviation per parameter (the
     # signatures are simulated at nominal Table 2 conditions, interpolated between grid loads and sizes)
     pred = np.zeros(n)
+    var = np.zeros(n)
     if best.kind == "sensors" and best.name in {p[0] for p in pairs or []}:
         pname, ptargets, sa, sb, grid = next(p for p in pairs if p[0] == best.name)
         pred = np.tensordot(np.tensordot(grid, _weights(sb, best.theta[1]), axes=([1], [0])),
                             _weights(sa, best.theta[0]), axes=([0], [0]))
+        var = (cfg.signature_error * pred) ** 2
     else:
         names = {h[0]: h for h in hyps}
         for nm, th in zip(best.name.split("+"), best.theta):
             if nm in names:
-                pred = pred + _response(names[nm][3], names[nm][4], th)
-    cov = chol @ chol.T + np.diag((cfg.signature_error * pred) ** 2)
+                part = _response(names[nm][3], names[nm][4], th)
+                pred = pred + part
+                var = var + signature_sigma(cfg, nm, names[nm][1], part) ** 2
+    cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
         j_aug = float(res @ np.linalg.solve(cov, res))
@@ -408,6 +427,9 @@ class HypothesisConfig:
     cf_min_z: float
     min_size: float
     signature_error: float
+    #: per degradation component: its measured signature error [-] (eds.toml [hypotheses.signature_error_by]);
+    #: components not listed use ``signature_error``
+    signature_error_by: dict[str, float]
     settle_after_load_change: dict[str, float]
     cf_max_sigma: float
     unsettled_factor: float
@@ -449,6 +471,8 @@ def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
         cf_min_z=num(h, "cf_min_z", 0.0, 1e3, "hypotheses"),
         min_size=num(h, "min_size", 0.0, 0.5, "hypotheses"),
         signature_error=num(h, "signature_error", 0.0, 1.0, "hypotheses"),
+        signature_error_by={k: num(h.get("signature_error_by", {}), k, 0.0, 1.0, "hypotheses.signature_error_by")
+                            for k in h.get("signature_error_by", {})},
         settle_after_load_change={k: num(h.get("settle_after_load_change", {}), k, 0.0, 600.0,
                                          "hypotheses.settle_after_load_change")
                                   for k in h.get("settle_after_load_change", {})},
