@@ -204,14 +204,16 @@ def test_a_degradation_alone_never_gets_a_sensor_beside_it(theta, seed):
     assert dec.best.kind == "degradation"
 
 
-@given(st.floats(0.03, 0.5), st.integers(0, 10_000), st.sampled_from(sorted(_cfg().signature_error_by)))
-@settings(max_examples=40, deadline=None)
-def test_no_sensor_beside_a_degradation_within_its_measured_signature_error(theta, seed, component):
+@given(st.floats(0.03, 0.5), st.integers(0, 10_000),
+       st.sampled_from(sorted((m, c) for m, t in _cfg().signature_error_by.items() for c in t)))
+@settings(max_examples=50, deadline=None)
+def test_no_sensor_beside_a_degradation_within_its_measured_signature_error(theta, seed, mode_component):
     """With a component's measured signature error (eds.toml [hypotheses.signature_error_by]), a
     pure degradation pattern off its signature by up to that error on every parameter never gets
     a sensor fault beside it."""
+    mode, component = mode_component
     cfg = _cfg()
-    eps = cfg.signature_error_by[component]
+    eps = cfg.signature_error_by[mode][component]
     n = 6
     chol = np.eye(n) * 0.002
     hyps, _ = _with_degradation(n)
@@ -222,7 +224,7 @@ def test_no_sensor_beside_a_degradation_within_its_measured_signature_error(thet
     w = (theta - sizes[i]) / (sizes[i + 1] - sizes[i])
     mis = 1.0 + eps * rng.uniform(-1.0, 1.0, size=n)
     r = ((1 - w) * curve[i] + w * curve[i + 1]) * mis + rng.normal(size=n) * 0.002
-    dec = decide(r, chol, hyps, cfg.priors, cfg)
+    dec = decide(r, chol, hyps, cfg.priors, cfg, mode=mode)
     assert dec.background is None  # never a sensor beside the degradation
     if eps <= 0.25:
         # still recognisably the degradation (a component whose off-grid response differs by up to
@@ -244,8 +246,10 @@ def test_measured_signature_error_lets_a_sensor_fault_on_the_same_reading_be_iso
     blanket = _cfg(signature_error=0.15)
     dec = decide(r, chol, hyps, blanket.priors, blanket)
     assert dec.background is None  # the blanket error hides the sensor fault
-    measured = _cfg(signature_error_by={"comp": 0.05})
-    dec = decide(r, chol, hyps, measured.priors, measured)
+    measured = _cfg(signature_error_by={"diesel": {"comp": 0.05}})
+    dec = decide(r, chol, hyps, measured.priors, measured, mode="gas")
+    assert dec.background is None  # the gas figure is not given: the blanket applies
+    dec = decide(r, chol, hyps, measured.priors, measured, mode="diesel")
     assert dec.background is not None and dec.background.targets == ("comp",)
     assert dec.best.targets == ("s0",) and dec.best.theta[0] == pytest.approx(0.03, abs=0.005)
 
@@ -276,6 +280,7 @@ def test_signature_error_by_component_is_read_and_range_checked():
     from dftwin.errors import DataFileError
 
     cfg = _cfg()
-    assert set(cfg.signature_error_by) >= {"compressor", "turbine", "turbine_nozzle", "injectors"}
-    with pytest.raises(DataFileError, match="signature_error_by"):
-        _cfg(signature_error_by={"turbine": 1.5})
+    for mode in ("diesel", "gas"):
+        assert set(cfg.signature_error_by[mode]) >= {"compressor", "turbine", "turbine_nozzle", "injectors"}
+    with pytest.raises(DataFileError, match="signature_error_by.diesel"):
+        _cfg(signature_error_by={"diesel": {"turbine": 1.5}})

@@ -676,7 +676,8 @@ class EngineDiagnostics:
         if got is None:
             return None, None
         act, r, chol, ref, hyps, pairs = got
-        return decide(r, chol, hyps, self.hcfg.priors, self.hcfg, reference=ref, full=full, pairs=pairs), act
+        return decide(r, chol, hyps, self.hcfg.priors, self.hcfg, reference=ref, full=full, pairs=pairs,
+                      mode=set_key), act
 
     def _hypothesis_step(self, t: float, events) -> None:
         """Detection, isolation and action from the competing hypotheses (docs/eds.md)."""

@@ -158,21 +158,23 @@ def _response(sizes: np.ndarray, pw: np.ndarray, theta: float) -> np.ndarray:
     return (1.0 - w) * pw[i] + w * pw[i + 1]
 
 
-def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray) -> np.ndarray:
+def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | None = None) -> np.ndarray:
     """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter: eps x |pred|.
 
-    ``eps`` is the component's measured signature error (``cfg.signature_error_by``, from
-    ``python -m dftwin.eds.measure_signature_error``) for a degradation listed there, else the
-    blanket ``cfg.signature_error``.
+    ``eps`` is the component's measured signature error in ``mode`` (``cfg.signature_error_by``,
+    ``{"diesel": {component: eps}, "gas": {...}}``, from ``python -m dftwin.eds.measure_signature_error``;
+    a set key such as ``gas_ewg_imposed`` uses its mode's figures) for a degradation listed there,
+    else the blanket ``cfg.signature_error``.
     """
-    by = getattr(cfg, "signature_error_by", None) or {}
-    eps = by.get(name, cfg.signature_error) if kind == "degradation" else cfg.signature_error
+    eps = cfg.signature_error
+    if kind == "degradation" and mode:
+        eps = (getattr(cfg, "signature_error_by", None) or {}).get(mode.split("_")[0], {}).get(name, eps)
     return eps * np.abs(pred)
 
 
 def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str, ...], np.ndarray, np.ndarray]],
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
-           full: bool = True, pairs: list | None = None) -> Decision:
+           full: bool = True, pairs: list | None = None, mode: str | None = None) -> Decision:
     """Fit the hypotheses to the residuals and apply the decision rule.
 
     Parameters
@@ -197,6 +199,9 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         ``(name, targets, sizes_a, sizes_b, rd)`` with rd (ka, kb, n): two sensors simulated
         together on a grid (their loops interact); fitted on the bilinear surface by
         alternating exact 1-D fits, competing with the greedy set.
+    mode : str, optional
+        The signature set's key (``diesel``, ``gas``, ``gas_ewg_imposed``): selects the measured
+        per-component signature error of the degradations (:func:`signature_sigma`).
 
     Notes
     -----
@@ -256,7 +261,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         for m, th in zip(mem, ths):
             part = _response(hyps[m][3], hyps[m][4], th)
             pred = pred + part
-            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part) ** 2
+            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part, mode) ** 2
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
@@ -388,7 +393,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             if nm in names:
                 part = _response(names[nm][3], names[nm][4], th)
                 pred = pred + part
-                var = var + signature_sigma(cfg, nm, names[nm][1], part) ** 2
+                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode) ** 2
     cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
@@ -427,9 +432,9 @@ class HypothesisConfig:
     cf_min_z: float
     min_size: float
     signature_error: float
-    #: per degradation component: its measured signature error [-] (eds.toml [hypotheses.signature_error_by]);
-    #: components not listed use ``signature_error``
-    signature_error_by: dict[str, float]
+    #: per mode and degradation component: its measured signature error [-] (eds.toml
+    #: [hypotheses.signature_error_by.<mode>]); components not listed use ``signature_error``
+    signature_error_by: dict[str, dict[str, float]]
     settle_after_load_change: dict[str, float]
     cf_max_sigma: float
     unsettled_factor: float
@@ -471,8 +476,8 @@ def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
         cf_min_z=num(h, "cf_min_z", 0.0, 1e3, "hypotheses"),
         min_size=num(h, "min_size", 0.0, 0.5, "hypotheses"),
         signature_error=num(h, "signature_error", 0.0, 1.0, "hypotheses"),
-        signature_error_by={k: num(h.get("signature_error_by", {}), k, 0.0, 1.0, "hypotheses.signature_error_by")
-                            for k in h.get("signature_error_by", {})},
+        signature_error_by={m: {k: num(t, k, 0.0, 1.0, f"hypotheses.signature_error_by.{m}") for k in t}
+                            for m, t in h.get("signature_error_by", {}).items()},
         settle_after_load_change={k: num(h.get("settle_after_load_change", {}), k, 0.0, 600.0,
                                          "hypotheses.settle_after_load_change")
                                   for k in h.get("settle_after_load_change", {})},
