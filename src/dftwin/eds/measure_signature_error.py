@@ -6,9 +6,11 @@ degradation hypothesis: ``eps_c`` is how far the shipped signature of component
 ``c`` (``data/signatures/degradation.json``: a grid of loads, severities and the
 four Table 2 corners, interpolated) is from the twin's true closed-loop response
 at points *not* on that grid. This command degrades the twin at held-out loads
-(the midpoints between the grid's loads and midpoints), random Table 2
-conditions inside the corners and held-out severities (0.75, 1.5 and 3 times the
-reference severity, capped at ``max_severity``), settles it, fits the severity
+(the midpoints between the grid's loads and midpoints, and 27 %), random Table 2
+conditions inside the corners, held-out severities (0.75, 1.5 and 3 times the
+reference, capped at ``max_severity``, and the ends and geometric middle of the
+campaign's severity range ``campaign_range``) and, for the per-cylinder components, 1-3
+affected cylinders (the campaign's draw), settles it, fits the severity
 of the component's own signature to the true response (least squares on the
 relative deviations, as the EDS does without noise) and prints per mode and
 component the RMS and the 95th percentile of ``|rd_true - rd_fit| / |rd_fit|``
@@ -25,11 +27,28 @@ import sys
 
 import numpy as np
 
-#: Held-out loads [% MCR]: midway between the grid loads of build_degradation_signatures.LOADS.
-LOADS = {"diesel": (31.25, 43.75, 56.25, 68.75, 81.25, 93.75),
-         "gas": (31.25, 43.75, 56.25, 68.75, 81.25, 93.75)}
-#: Held-out severities as multiples of the reference severity.
+#: Held-out loads [% MCR]: midway between the grid loads of build_degradation_signatures.LOADS, and
+#: 27 % (the campaign draws degradations at 25-100 %).
+LOADS = {"diesel": (27.0, 31.25, 43.75, 56.25, 68.75, 81.25, 93.75),
+         "gas": (27.0, 31.25, 43.75, 56.25, 68.75, 81.25, 93.75)}
+#: Cylinders affected, for the per-cylinder components (the campaign draws 1-3).
+CYLINDERS = (1, 2, 3)
+
+
+#: Held-out severities as multiples of the reference severity (capped at ``max_severity``).
 FRACTIONS = (0.75, 1.5, 3.0)
+
+
+def _severities(component: str) -> tuple[float, ...]:
+    """Severities measured [-]: :data:`FRACTIONS` of the reference, and the ends and the geometric
+    middle of the campaign's severity range of ``component``."""
+    from ..campaign.draw import severity_range
+    from ..faults.degradation import component_info
+
+    info = component_info(component)
+    ref, top = float(info["reference_severity"]), float(info["max_severity"])
+    lo, hi = severity_range(component)
+    return tuple(sorted({round(min(f * ref, top), 6) for f in FRACTIONS} | {lo, round(float(np.sqrt(lo * hi)), 6), hi}))
 
 
 def measure(seed: int = 1, floor: float = 0.005, max_time: float = 400.0, verbose: bool = True) -> dict:
@@ -41,7 +60,7 @@ def measure(seed: int = 1, floor: float = 0.005, max_time: float = 400.0, verbos
         ``{mode: {component: (rms, p95, n_values)}}`` of the relative error [-].
     """
     from ..faults.build_degradation_signatures import CONDITIONS, _rd, _settle
-    from ..faults.degradation import component_info, components, plant_health
+    from ..faults.degradation import CYLINDER_COMPONENTS, components, plant_health
     from ..operating_point import OperatingPoint
     from ..signals import MONITORED
     from ..twin import EngineTwin
@@ -52,31 +71,30 @@ def measure(seed: int = 1, floor: float = 0.005, max_time: float = 400.0, verbos
     rng = np.random.default_rng(seed)
     comps = components()
     ca, cb = CONDITIONS
-    rows = []  # (mode, load, cond dict, component or None, severity, index of healthy row)
+    rows = []  # (mode, load, cond dict, component or None, severity, index of healthy row, cylinders)
     for mode, loads in LOADS.items():
         for load in loads:
             cond = {ca: float(rng.uniform(*CONDITIONS[ca])), cb: float(rng.uniform(*CONDITIONS[cb]))}
             ih = len(rows)
-            rows.append((mode, load, cond, None, 0.0, ih))
+            rows.append((mode, load, cond, None, 0.0, ih, 1))
             for comp in comps:
-                info = component_info(comp)
-                ref, top = float(info["reference_severity"]), float(info["max_severity"])
-                for f in FRACTIONS:
-                    rows.append((mode, load, cond, comp, min(f * ref, top), ih))
+                for sev in _severities(comp):
+                    for n_cyl in (CYLINDERS if comp in CYLINDER_COMPONENTS else (1,)):
+                        rows.append((mode, load, cond, comp, sev, ih, n_cyl))
     tw = EngineTwin([OperatingPoint(m, ld, **c) for m, ld, c, *_ in rows])
     warm_start(tw)
     _settle(tw, None, max_time, 1e-8)
     specs = []
     for comp in comps:
-        n_cyl = float(component_info(comp).get("reference_cylinders", 1))
-        specs.append((comp, np.array([s if c == comp else 0.0 for _, _, _, c, s, _ in rows]), n_cyl))
+        specs.append((comp, np.array([s if c == comp else 0.0 for _, _, _, c, s, _, _ in rows]),
+                      np.array([float(k) for *_, k in rows])))
     tw.plant.health = plant_health(specs)
     _settle(tw, None, max_time, 1e-8)
     values = np.array([np.asarray(tw.outputs[k], float) for k in MONITORED])
     axis = list(MONITORED)
     sets = load_signature_doc(read_signatures("degradation"), axis, "data/signatures/degradation.json")
     ratios: dict[str, dict[str, list[float]]] = {}
-    for i, (mode, load, cond, comp, sev, ih) in enumerate(rows):
+    for i, (mode, load, cond, comp, sev, ih, _) in enumerate(rows):
         if comp is None:
             continue
         true = _rd(values[:, i], values[:, ih])
