@@ -193,6 +193,9 @@ def eds_overrides(aligned: AlignedLog, tagmap: TagMap, not_logged: list[str]) ->
                            "resolution steps), or after noise of at least 3 resolution steps (a quiet channel "
                            "dithering by one step of the logger's resolution is not noise)")
         notes["frozen_window_s"] = max(cfg.frozen_window, n_min * dt)
+        notes["frozen_not_checked"] = (f"{', '.join(sorted(cfg.raw.get('failure', {}).get('position_feedback', {})))}: "
+                                       "actuator position feedbacks, judged online by command against position; a log "
+                                       "holds no commands")
         notes["rate"] = f"active (over {dt:g} s samples)"
     else:
         why = ("the log holds averages" if avg else f"samples {dt:g} s apart") + \
@@ -421,8 +424,11 @@ def frozen_findings(raw, aligned: AlignedLog, m: TagMap, res: dict, eds, window:
     fst = log_settings()["eds"]
     mon = res["monitored"]
     out = []
+    # an actuator's position feedback is judged online by command against position, not as frozen: a log holds no
+    # commands, and a position that stays put because its controller's input is stuck is no transmitter failure
+    feedback = set(cfg.raw.get("failure", {}).get("position_feedback", {}))
     for sig, cs in raw.channels.items():
-        if sig not in mon or not (SIGNALS[sig].sensor):
+        if sig not in mon or not (SIGNALS[sig].sensor) or sig in feedback:
             continue
         j = mon.index(sig)
         v = cs.value
