@@ -44,6 +44,7 @@ from .failures import (
 from .hypotheses import decide, load_hypothesis_config
 from .health import HealthTracker
 from .isolation import is_mechanical
+from .lag import LagMonitor
 from .monitoring import ZONE_NAMES, RingBuffer
 from .signatures import load_shipped
 from .steady import SteadyDetector
@@ -190,6 +191,13 @@ class EngineDiagnostics:
         self._position_idx = [(self.index[p], a) for p, a in
                               cfg.raw.get("failure", {}).get("position_feedback", {}).items() if p in self.index]
         self._act = ActuatorMonitor(cfg)
+        lg = cfg.raw.get("lag", {})
+        pairs = [(self.index[a], self.index[b], a, b) for a, b in lg.get("pairs", {}).items()
+                 if a in self.index and b in self.index]
+        self._lag = LagMonitor(pairs, cfg.cycle, float(lg.get("window", 30.0)), float(lg.get("max_lag", 5.0)),
+                               float(lg.get("min_lag", 0.5)), float(lg.get("max_ratio", 0.7)),
+                               float(lg.get("min_change", 0.03)))
+        self._delay_reported: set[str] = set()
 
         # ------------------------------------------------ competing hypotheses (docs/eds.md)
         raw = cfg.raw if "hypotheses" in cfg.raw else {**load_eds_config().raw, **cfg.raw}
@@ -253,6 +261,8 @@ class EngineDiagnostics:
         self._bands = None
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
+        self._first_demand: float | None = None
+        self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
 
@@ -455,6 +465,9 @@ class EngineDiagnostics:
             self._failure_events(t, changed, v, ref, events)
         for name, faulty, err in self._act.update(t, actuators, self.imposed):
             self._actuator_event(t, name, faulty, err, events)
+        if self._lag.pairs:
+            for got in self._lag.update(t, v, self._load_change_t):
+                self._lag_event(t, *got, events)
 
         # ------------------------------------------------ steady state, moving average, EC / RD / zones
         if self._state == "imposing" and self._steady.mode is not None and (
@@ -464,6 +477,8 @@ class EngineDiagnostics:
         self._ma.push(v)
         ma = self._ma.mean()
         self._steady.update(t, load, mode, ma[self._key_idx])
+        if self._first_demand is None:
+            self._first_demand = self._steady.demand_since
         if self._steady.restarted:
             self._lev.reset()
             self._win.reset()
@@ -669,12 +684,23 @@ class EngineDiagnostics:
         ep = self._ep
         mode_name = MODE_NAMES.get(self._mode or 1, "diesel")
         since = t - self._steady.demand_since
-        if since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and self._ep.onset is None:
+        # (the start of the EDS on a running engine is not a load change)
+        settling = (since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS and not ep.corrected
+                    and self._steady.demand_since != self._first_demand)
+        if settling and ep.onset is None:
             return  # the slow loops (EWG, turbocharger) still settle after a load change: no judgement yet
         dec, act = self._decide(mode_name)
         if dec is None:
             return
         self.last_decision = dec
+        if settling and not self._settling_conclusive(t, dec):
+            # a deviation while the slow loops still settle (the EWG, the turbocharger and the exhaust
+            # temperatures creep for tens of seconds after the end of a load ramp): only one sensor whose
+            # fitted error holds still counts; anything else waits, silently, for the settled engine
+            # (no 'unexplained' warning, no fallback rule, no multi-sensor fit on a moving pattern)
+            self._det_since = None
+            self._winner = None
+            return
         if not dec.detected:
             # not significant: no judgement (the episode ends when every parameter is back in its
             # normal band over a whole window, the confirmation of the paper)
@@ -741,6 +767,31 @@ class EngineDiagnostics:
                     self._announce_h(t, s, th, sg, dec, events)
         effects = {e.sensor: e for e in self.knowledge.for_mode(self._mode or 1)}
         self._act_on(t, sensors[pick], best.theta[pick], best.sigma[pick], effects.get(sensors[pick]), events)
+
+    def _settling_conclusive(self, t: float, dec) -> bool:
+        """While the engine settles: True when one single-sensor hypothesis wins and its fitted error holds still.
+
+        A sensor bias gives a constant error; a settling engine a decaying pattern, which a sensor (or a
+        set of sensors) may fit for a moment. The winner's size must agree, within
+        max(settle_theta_fraction x |theta|, 3 sigma), with its size ``settle_confirm`` s earlier
+        (eds.toml [settling])."""
+        best = dec.best
+        if not (dec.isolated and best is not None and best.kind == "sensor" and best.theta):
+            self._settle_hist = []
+            return False
+        th, sg = float(best.theta[0]), float(best.sigma[0])
+        hist = self._settle_hist
+        if hist and hist[-1][0] != best.name:
+            hist.clear()
+        hist.append((best.name, t, th))
+        st = self.config.raw.get("settling", {})
+        confirm = float(st.get("confirm", 5.0))
+        frac = float(st.get("theta_fraction", 0.1))
+        old = [x for x in hist if t - x[1] >= confirm - _EPS]
+        if not old:
+            return False
+        del hist[: len(old) - 1]  # keep the latest one old enough and the newer ones
+        return abs(th - old[-1][2]) <= max(frac * abs(th), 3.0 * sg)
 
     def _upstream(self, targets) -> str:
         """The sensor of ``targets`` feeding the most upstream controller (governor, EWG, GVU, none)."""
@@ -1234,6 +1285,26 @@ class EngineDiagnostics:
                        f"{name}: sensor failure, excessive noise (std {sig[i]:.4g} {SIGNALS[name].unit if name in SIGNALS else ''}, "
                        f"{sig[i] / self._noise_abs[i]:.0f}x its transmitter class): excluded from the diagnosis; "
                        f"{self.knowledge.maintenance(name)}", message=True, classification="sensor_failure", failure="noise")
+
+    def _lag_event(self, t: float, sensor: str, partner: str, tau: float, ratio: float, since: float, events) -> None:
+        """A sensor found reading late on a load change: one detection per cause, no correction."""
+        if not self._lag.significant(tau, ratio):
+            self._delay_reported.discard(sensor)  # reads in time again: a later delay is a new cause
+            return
+        if sensor in self._delay_reported or sensor in self._failed_sensors():
+            return
+        t_from = since - self._lag.max_lag
+        if self._last_action >= t_from or any(d["signal"] == sensor and d["time"] >= t_from for d in self.detections[-20:]):
+            return  # the window holds a correction step or a detected fault of the sensor: its shape is not a delay
+        self._delay_reported.add(sensor)
+        self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "delay",
+                                "deviation": _NAN, "delay": tau, "residual_ratio": ratio, "partner": partner})
+        self._emit(events, t, "EDS", "detection", sensor, "warning",
+                   f"{self._label(sensor)} reads late: it follows the {partner.replace('_', ' ')} {tau:.1f} s behind on the "
+                   f"load change at {since:.0f} s (fit residual {ratio:.2f} of the unshifted one): a slow transmitter "
+                   f"(damping, impulse line) or signal delay; no correction (a delay is not a bias); "
+                   f"{self.knowledge.maintenance(sensor)}", message=True, classification="sensor_abnormality",
+                   failure="delay", delay=tau)
 
     def _actuator_event(self, t: float, name: str, faulty: bool, err: float, events) -> None:
         if faulty:
