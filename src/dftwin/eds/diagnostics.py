@@ -189,6 +189,7 @@ class EngineDiagnostics:
                                float(lg.get("min_lag", 0.5)), float(lg.get("max_ratio", 0.7)),
                                float(lg.get("min_change", 0.03)))
         self._delay_reported: set[str] = set()
+        self._delay_pending: dict[str, tuple] = {}
 
         # ------------------------------------------------ competing hypotheses (docs/eds.md)
         raw = cfg.raw if "hypotheses" in cfg.raw else {**load_eds_config().raw, **cfg.raw}
@@ -532,6 +533,8 @@ class EngineDiagnostics:
         names = self.names
         d = self._lev.data
         ep = self._ep
+        if self._delay_pending:
+            self._delay_confirm(t, events)
         if self._state != "imposing" and not np.count_nonzero(self._reported) and not np.count_nonzero(d):
             # every active parameter normal over the whole window (the healthy fast path)
             self._det_since = None
@@ -1262,6 +1265,22 @@ class EngineDiagnostics:
         t_from = since - self._lag.max_lag
         if self._last_action >= t_from or any(d["signal"] == sensor and d["time"] >= t_from for d in self.detections[-20:]):
             return  # the window holds a correction step or a detected fault of the sensor: its shape is not a delay
+        # a delayed sensor reads right at steady state: reported at the next steady judgement that finds
+        # its reading within its normal band (a bias that began during the change is the bias path's)
+        self._delay_pending[sensor] = (tau, ratio, partner, since)
+
+    def _delay_confirm(self, t: float, events) -> None:
+        """At steady state: report a pending delay whose sensor reads normal, drop one that deviates."""
+        for sensor in list(self._delay_pending):
+            i = self.index[sensor]
+            d = self._lev.data[:, i]
+            if bool(np.all(d > 0)) or bool(np.all(d < 0)):
+                del self._delay_pending[sensor]  # deviates persistently at steady state: a bias, not (only) a delay
+                continue
+            tau, ratio, partner, since = self._delay_pending.pop(sensor)
+            self._report_delay(t, sensor, partner, tau, ratio, since, events)
+
+    def _report_delay(self, t: float, sensor: str, partner: str, tau: float, ratio: float, since: float, events) -> None:
         self._delay_reported.add(sensor)
         self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "delay",
                                 "deviation": _NAN, "delay": tau, "residual_ratio": ratio, "partner": partner})
