@@ -26,6 +26,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="gas", choices=["gas", "diesel"])
     ap.add_argument("--restarts", type=int, default=4)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--keep", help="simulate into this directory and keep the run, log and model (reused when "
+                                   "it already holds a log)")
     a = ap.parse_args(argv)
     from dftwin.faults.spec import FaultSpec
     from dftwin.logs.train_from_log import train_from_log
@@ -45,19 +47,25 @@ def main(argv=None) -> int:
                   uds_enabled=False, faults=tuple(FaultSpec(s, "noise", v, 0.0) for s, v in noise.items()),
                   load_steps=tuple(LoadStep(a.plateau * i, float(ld)) for i, ld in enumerate(loads) if i), seed=a.seed)
     with tempfile.TemporaryDirectory() as td:
-        run = Path(td) / "run"
+        base = Path(a.keep) if a.keep else Path(td)
+        run = base / "run"
         t0 = time.perf_counter()
-        run_scenario(sc, run, show_progress=False)
+        if (run / "log.csv").is_file():
+            log = run / "log.csv"
+        else:
+            run_scenario(sc, run, show_progress=False)
+            log = write_log(run, "csv")
         t1 = time.perf_counter()
-        log = write_log(run, "csv")
-        cov = train_from_log(log, run / "tags.toml", Path(td) / "model", restarts=a.restarts, progress=False)
+        cov = train_from_log(log, run / "tags.toml", base / "model", restarts=a.restarts, progress=False, force=True)
         t2 = time.perf_counter()
     md = cov["modes"]["2" if a.mode == "gas" else "1"]
     print(f"{a.hours:g} h {a.mode}, {n} plateaus: simulated in {t1 - t0:.0f} s, trained in {t2 - t1:.0f} s; "
           f"{md['windows']} training windows; {cov['holdout']}")
     held = cov["heldout"]["2" if a.mode == "gas" else "1"]
     for o, e in sorted(held.items(), key=lambda kv: -kv[1]["max_abs_pct"]):
-        print(f"  {o:<28} held-out max {e['max_abs_pct']:6.2f} %  mean {e['mean_abs_pct']:6.2f} %  ({e['windows']} windows)")
+        print(f"  {o:<28} held-out max {e['max_abs_pct']:6.2f} %  mean {e['mean_abs_pct']:6.2f} %  ({e['windows']} windows); "
+              f"per plateau max {e['plateau_max_abs_pct']:5.2f} % ({e['plateaus']}); window scatter "
+              f"{e['window_scatter_pct']:.2f} %")
     worst = max(e["max_abs_pct"] for e in held.values())
     print(f"worst {worst:.2f} %; outputs within 1 %: {sum(e['max_abs_pct'] <= 1.0 for e in held.values())}/{len(held)}")
     return 0

@@ -6,6 +6,7 @@ Every test is bounded (engine duration, max_wall, asyncio timeouts) and stops by
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import math
 import socket
@@ -28,14 +29,20 @@ NS = "urn:dftwin:virtual-engine"
 USERS = {"operator": "test-password"}
 
 
+@pytest.fixture(autouse=True)
+def _config_dir(tmp_path, monkeypatch):
+    """Certificates made on first use go to a temporary config directory, not the user's."""
+    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-async def _start(port, tf=5.0, duration=None, modbus_port=None, case="U-1"):
-    eng = LiveEngine(case_scenario(case))
+async def _start(port, tf=5.0, duration=None, modbus_port=None, case="U-1", scenario=None):
+    eng = LiveEngine(scenario if scenario is not None else case_scenario(case))
     srv = EngineServer(eng, ServeOptions(port=port, time_factor=tf, users=USERS, duration=duration, modbus_port=modbus_port))
     task = asyncio.create_task(srv.run())
     ready = asyncio.create_task(srv.ready.wait())
@@ -149,7 +156,8 @@ def test_monitor_survives_a_server_restart_and_never_judges_stale_data(tmp_path)
 
     async def go():
         port = _free_port()
-        srv, task = await _start(port, tf=5.0)
+        healthy = dataclasses.replace(case_scenario("U-1"), name="U-1 healthy", faults=())
+        srv, task = await _start(port, tf=5.0, scenario=healthy)
         mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), model, tmp_path, max_wall=45.0, reconnect_delay=0.5)
         mtask = asyncio.create_task(mon.run())
         await asyncio.wait_for(mon.connected.wait(), 15)
@@ -159,7 +167,7 @@ def test_monitor_survives_a_server_restart_and_never_judges_stale_data(tmp_path)
         await asyncio.sleep(3.5)  # > stale timeout 2 s
         cycles_down = mon.cycles
         stale_down = mon.stale
-        srv, task = await _start(port, tf=5.0)  # restarted: engine time from 0 again
+        srv, task = await _start(port, tf=5.0, scenario=healthy)  # restarted: engine time from 0 again
         await asyncio.sleep(4.0)
         mon.stop()
         s = await asyncio.wait_for(mtask, 20)
@@ -190,17 +198,39 @@ def test_u2_over_opcua_closed_loop_gives_the_in_process_corrections(tmp_path):
     sc = case_scenario("U-2")
     ref = run_scenario(sc, model=model, show_progress=False).summary
 
+    async def read_verdicts(purl, mon):
+        """A second client reads the monitor's verdict nodes once both corrections are in force."""
+        while len(mon.eds.corrections) < 2:
+            await asyncio.sleep(0.2)
+        await asyncio.sleep(0.5)
+        async with Client(purl, timeout=5) as c:
+            idx = await c.get_namespace_index("urn:dftwin:monitor")
+            got = {}
+            for s in ("engine_speed", "charge_air_pressure", "turbocharger_speed"):
+                got[s] = tuple([await c.get_node(_nid(f"Monitor.{g}.{s}", idx)).read_value()
+                                for g in ("Verdicts", "CorrectionFactors", "Health")])
+            return got
+
     async def go():
-        port = _free_port()
-        srv, task = await _start(port, tf=4.0, case="U-2")
+        port, pport = _free_port(), _free_port()
+        purl = f"opc.tcp://127.0.0.1:{pport}"
         mon = Monitor(f"opc.tcp://127.0.0.1:{port}", load_tag_map(), model, tmp_path, closed_loop=True, user="operator",
                       password=USERS["operator"], action_interval=sc.uds_action_interval, duration=sc.duration,
-                      max_wall=120.0, publishing_interval=0.02)
-        s = await mon.run()
+                      max_wall=120.0, publishing_interval=0.02, publish={"url": purl}, reconnect_delay=0.2)
+        mtask = asyncio.create_task(mon.run())
+        await asyncio.wait_for(mon.publisher.ready.wait(), 30)  # the monitor's own server first (one process here)
+        srv, task = await _start(port, tf=2.0, case="U-2")  # engine, monitor and its server share one process here
+        reader = asyncio.create_task(read_verdicts(purl, mon))
+        s = await mtask
         await _stop(srv, task)
-        return s
+        return s, await asyncio.wait_for(reader, 5)
 
-    s = asyncio.run(go())
+    s, verdicts = asyncio.run(go())
+    # what the second client read on the monitor's own server: the corrected sensors need recalibrating
+    assert verdicts["engine_speed"][0] == "sensor_abnormality" and verdicts["engine_speed"][2] == "maintenance_required"
+    assert verdicts["charge_air_pressure"][0] == "sensor_abnormality"
+    assert verdicts["charge_air_pressure"][2] == "maintenance_required"
+    assert verdicts["turbocharger_speed"] == ("none", 1.0, "normal")
     got = [(c["signal"], c["time"], c["factor"]) for c in s["corrections"]]
     want = [(c["signal"], c["time"], c["factor"]) for c in ref["corrections"]]
     assert [g[0] for g in got] == [w[0] for w in want] == ["engine_speed", "charge_air_pressure"]
@@ -244,6 +274,7 @@ def test_console_serves_the_page_and_live_state():
         s1 = json.loads((await asyncio.to_thread(get, base + "/state"))[1])
         await asyncio.sleep(1.0)
         s2 = json.loads((await asyncio.to_thread(get, base + "/state"))[1])
+        inc = json.loads((await asyncio.to_thread(get, base + f"/state?since={s2['next'] - 2}"))[1])
         mon.alarms.append({"time": 1.0, "signal": "engine_speed", "message": "test alarm"})
         ack = await asyncio.to_thread(get, base + "/ack?i=0", "POST")
         bad = await asyncio.to_thread(get, base + "/ack?i=7", "POST")
@@ -251,10 +282,105 @@ def test_console_serves_the_page_and_live_state():
         mon.stop()
         await asyncio.wait_for(mtask, 20)
         await _stop(srv, task)
-        return page, s1, s2, ack, bad, s3
+        return page, s1, s2, ack, bad, s3, inc
 
-    page, s1, s2, ack, bad, s3 = asyncio.run(go())
+    page, s1, s2, ack, bad, s3, inc = asyncio.run(go())
+    assert inc["first"] == s2["next"] - 2 and len(inc["trends"]["engine_speed"]["time"]) == inc["next"] - inc["first"]
     assert page[0] == 200 and b"<script src" not in page[1] and b"http" not in page[1].split(b"<script>")[1]  # no CDN
     assert s2["cycles"] > s1["cycles"] and len(s2["trends"]["engine_speed"]["value"]) > len(s1["trends"]["engine_speed"]["value"])
     assert s2["trends"]["engine_speed"]["unit"] == "rpm" and not s2["stale"]
     assert ack[0] == 200 and bad[0] == 404 and s3["alarms"][0]["acknowledged"]
+
+
+class _CuttableProxy:
+    """A TCP proxy 127.0.0.1:port -> the server, whose link can be cut and restored (a network drop
+    while the server runs on)."""
+
+    def __init__(self, target_port: int) -> None:
+        self.target, self.port = target_port, _free_port()
+        self.server, self.links = None, set()
+
+    async def _pipe(self, r, w):
+        try:
+            while data := await r.read(65536):
+                w.write(data)
+                await w.drain()
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            w.close()
+
+    async def _handle(self, cr, cw):
+        try:
+            sr, sw = await asyncio.open_connection("127.0.0.1", self.target)
+        except OSError:
+            cw.close()
+            return
+        self.links |= {cw, sw}
+        await asyncio.gather(self._pipe(cr, sw), self._pipe(sr, cw))
+        self.links -= {cw, sw}
+
+    async def open(self):
+        self.server = await asyncio.start_server(self._handle, "127.0.0.1", self.port)
+
+    async def cut(self):
+        self.server.close()
+        await self.server.wait_closed()
+        for w in list(self.links):
+            w.transport.abort()
+        self.links.clear()
+
+
+def test_monitor_rides_out_a_network_drop_without_a_restart(tmp_path):
+    """The link drops for 3 s while the engine runs on: stale, reconnect, the same EDS judges on (no restart);
+    the monitor's verdict nodes say their values are only the last usable ones meanwhile."""
+    from dftwin.ddmodel.default import load_default_model
+
+    async def go():
+        port = _free_port()
+        healthy = dataclasses.replace(case_scenario("U-1"), name="U-1 healthy", faults=())
+        srv, task = await _start(port, tf=2.0, scenario=healthy)
+        proxy = _CuttableProxy(port)
+        await proxy.open()
+        purl = f"opc.tcp://127.0.0.1:{_free_port()}"
+        mon = Monitor(f"opc.tcp://127.0.0.1:{proxy.port}", load_tag_map(), load_default_model(), tmp_path, max_wall=50.0,
+                      reconnect_delay=0.5, publish={"url": purl})
+        mtask = asyncio.create_task(mon.run())
+        await asyncio.wait_for(mon.connected.wait(), 30)
+        await asyncio.sleep(2.0)
+
+        async def verdict_status():  # what a client of the monitor's own server sees
+            async with Client(purl, timeout=5) as c:
+                idx = await c.get_namespace_index("urn:dftwin:monitor")
+                dv = await c.get_node(_nid("Monitor.Health.engine_speed", idx)).read_data_value(raise_on_bad_status=False)
+                stale = await c.get_node(_nid("Monitor.DataStale", idx)).read_value()
+                return dv.StatusCode.name, dv.Value.Value, stale
+
+        up = await verdict_status()
+        eds_before, t_cut, cycles_cut = mon.eds, mon.engine_time, mon.cycles
+        await proxy.cut()
+        await asyncio.sleep(3.0)  # > the 2 s stale timeout
+        down = (mon.stale, mon.cycles)
+        during = await verdict_status()
+        await proxy.open()
+        for _ in range(200):  # reconnecting and subscribing again: bounded at 20 s
+            if not mon.stale:
+                break
+            await asyncio.sleep(0.1)
+        await asyncio.sleep(1.5)  # fresh cycles, and the verdict server's refresh
+        after = await verdict_status()
+        mon.stop()
+        s = await asyncio.wait_for(mtask, 20)
+        await _stop(srv, task)
+        return s, mon, eds_before, t_cut, cycles_cut, down, (up, during, after)
+
+    s, mon, eds_before, t_cut, cycles_cut, (stale_down, cycles_down), (up, during, after) = asyncio.run(go())
+    # the monitor's verdict server: Good, then UncertainLastUsableValue while the plant's data are stale, Good again
+    assert up == ("Good", "normal", False) and after == ("Good", "normal", False)
+    assert during == ("UncertainLastUsableValue", "normal", True)
+    assert stale_down and cycles_down - cycles_cut <= 25  # judging stopped within the stale timeout (and no later)
+    assert s["live"]["eds_cycles"] > cycles_down + 10 and mon.engine_time > t_cut + 5.0  # judging again, time ran on
+    assert mon.eds is eds_before and s["earlier_runs"] == []  # the same EDS: no restart for a network drop
+    kinds = [e["kind"] for e in mon.events]
+    assert "connection_lost" in kinds and "data_stale" in kinds and "server_restarted" not in kinds
+    assert kinds.index("data_fresh", kinds.index("data_stale")) > kinds.index("data_stale")

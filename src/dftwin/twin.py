@@ -176,12 +176,15 @@ class EngineTwin:
             return bool(self.gas_mode[0]), float(self.load[0]), bool(self.fuel_on[0]), float(self.gas_leak[0])
         return self.gas_mode, self.load, self.fuel_on, self.gas_leak
 
-    def _actuation(self, c: EcsCommands) -> Actuation:
-        gas, _, on, leak = self._mode_inputs()
-        return Actuation(
-            rack=c.rack, gas_duration=c.gas_duration, waste_gate=c.waste_gate, gvu_valve=c.gvu_valve,
-            gas_mode=gas, load_torque=self.load_torque(), gas_leak=leak, fuel_on=on,
-        )
+    def _actuation(self, c: EcsCommands, mode_inputs=None) -> Actuation:
+        gas, load, on, leak = self._mode_inputs() if mode_inputs is None else mode_inputs
+        if self.scalar:  # load_torque() on the float already read
+            torque = self.rated_torque * load / 100.0
+            if self.load_model == "propeller":
+                torque = torque * (self._xs[ENGINE_SPEED] / self.plant.rated_speed) ** 2
+        else:
+            torque = self.load_torque()
+        return Actuation(c.rack, c.gas_duration, c.waste_gate, c.gvu_valve, gas, torque, leak, on)
 
     def step(self, readings: Mapping[str, np.ndarray] | None = None, actuator_hook: ActuatorHook | None = None) -> dict[str, np.ndarray]:
         """Advance plant and ECS by one step ``dt``.
@@ -202,7 +205,8 @@ class EngineTwin:
             Plant outputs (true values) at the new time.
         """
         r = self.outputs if readings is None else readings
-        gas, load, _, _ = self._mode_inputs()
+        mode_inputs = self._mode_inputs()
+        gas, load = mode_inputs[0], mode_inputs[1]
         c = self.ecs.update(r, load, gas, self.dt)
         #: What the ECS commanded, before actuator faults and UDS impositions.
         self.ecs_commands = c
@@ -211,10 +215,10 @@ class EngineTwin:
         self.commands = c
         xp, dt = self.xp, self.dt
         if self.scalar:
-            dx, out = self.plant.evaluate(self._xs, self._actuation(c), self._cond_s, xp)
+            dx, out = self.plant.evaluate(self._xs, self._actuation(c, mode_inputs), self._cond_s, xp)
             self._xs = [xi + dt * li * di for xi, li, di in zip(self._xs, self._lag_list, dx)]
         else:
-            dx, out = self.plant.evaluate(self._x, self._actuation(c), self.conditions, xp)
+            dx, out = self.plant.evaluate(self._x, self._actuation(c, mode_inputs), self.conditions, xp)
             dx = np.stack(dx)
             self._x = self._x + dt * self._lag * dx
         self.time += dt
@@ -236,7 +240,11 @@ class EngineTwin:
         times = np.empty(steps)
         for k in range(steps):
             if load is not None:
-                self.load = np.broadcast_to(np.asarray(load(self.time), float), (self.batch,)).copy()
+                v = load(self.time)
+                if self.scalar and isinstance(v, (int, float)):  # the common case, without numpy's broadcasting
+                    self.load = np.array([float(v)])
+                else:
+                    self.load = np.broadcast_to(np.asarray(v, float), (self.batch,)).copy()
             out = self.step()
             times[k] = self.time
             for name in record:
@@ -264,6 +272,43 @@ class EngineTwin:
                     return True
             prev = cur
         return False
+
+    def select(self, index) -> None:
+        """Keep only the engines ``index`` of the batch, in that order (a batch twin only).
+
+        Every per-engine state follows (plant state, controller integrators, filters and
+        derivative states, conditions, load, mode, health, the last outputs and commands), so
+        each kept engine goes on exactly as it would have in the full batch: a batch whose
+        engines settle at different times can drop the settled ones and run on cheaper.
+
+        Parameters
+        ----------
+        index : sequence of int
+            Positions in the current batch.
+        """
+        if self.scalar:
+            raise ValueError("select: a single-engine twin has no batch to select from")
+        index = np.asarray(index, dtype=int)
+        n = self.batch
+
+        def take(v):
+            return v[..., index] if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[-1] == n else v
+
+        self.points = [self.points[i] for i in index]
+        self._x = self._x[:, index]
+        for f in dataclasses.fields(self.conditions):
+            setattr(self.conditions, f.name, take(getattr(self.conditions, f.name)))
+        self.gas_mode, self.load = take(self.gas_mode), take(self.load)
+        self.fuel_on, self.gas_leak = take(self.fuel_on), take(self.gas_leak)
+        self.outputs = {k: take(v) for k, v in self.outputs.items()}
+        for name in ("commands", "ecs_commands"):
+            c = getattr(self, name, None)
+            if c is not None:
+                setattr(self, name, dataclasses.replace(c, **{f.name: take(getattr(c, f.name)) for f in dataclasses.fields(c)}))
+        health = self.plant.health
+        self.plant.health = dataclasses.replace(health, **{f.name: take(getattr(health, f.name)) for f in dataclasses.fields(health)})
+        self.ecs.select(index)
+        self.batch = len(index)
 
     # ------------------------------------------------------------------ snapshots
     def _pids(self):

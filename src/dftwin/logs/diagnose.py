@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import OutputPathError
+from ..errors import DataFileError, OutputPathError
 from ..signals import MODE_NAMES, MONITORED, SIGNALS
 from .align import AlignedLog, align, log_settings
 from .coverage import CoverageModel, read_coverage
@@ -58,6 +58,56 @@ ZONE_CODES = {"normal": 0, "warning": 1, "alarm": 2, "excluded": -1, "failed": -
 
 class OutputExistsError(OutputPathError):
     """The output directory holds results and ``--force`` was not given."""
+
+
+class NoSteadyWindowError(DataFileError):
+    """A log without (enough) steady windows to judge or to learn from."""
+
+
+def longest_steady_demand(aligned: AlignedLog, tagmap: TagMap, load_tolerance: float) -> tuple[float, float]:
+    """The longest stretch of the grid with the demand (load, mode) unchanged and no gap.
+
+    Parameters
+    ----------
+    aligned : AlignedLog
+    tagmap : TagMap
+        For the load and mode constants of a map without those channels.
+    load_tolerance : float
+        Demand changes up to this are one demand [% of MCR].
+
+    Returns
+    -------
+    (duration, start) : tuple of float
+        Duration [s] (grid points x step) and its start [s from the log start]; (0, 0) for an empty log.
+    """
+    n = len(aligned)
+    if not n:
+        return 0.0, 0.0
+    vals = aligned.values
+    gap = np.zeros(n, bool)
+    for k, v in vals.items():
+        if k in MONITORED or k in _COND or k == "engine_speed":
+            gap |= ~np.isfinite(v) & ~aligned.bad.get(k, np.zeros(n, bool))
+
+    def demand(name):
+        if name in vals:
+            return vals[name]
+        c = _conditions_row(aligned, tagmap, 0)[name]
+        return np.full(n, c)
+
+    load, mode = demand("load"), demand("mode")
+    gap |= ~np.isfinite(load) | ~np.isfinite(mode)
+    best, best_start, run, start, ref_load, ref_mode = 0, 0, 0, 0, math.nan, math.nan
+    for i in range(n):
+        if gap[i]:
+            run = 0
+            continue
+        if run == 0 or mode[i] != ref_mode or abs(load[i] - ref_load) > load_tolerance:
+            run, start, ref_load, ref_mode = 0, i, load[i], mode[i]
+        run += 1
+        if run > best:
+            best, best_start = run, start
+    return best * aligned.interval, float(aligned.time[best_start])
 
 
 @dataclass
@@ -126,7 +176,9 @@ def eds_overrides(aligned: AlignedLog, tagmap: TagMap, not_logged: list[str]) ->
     over: dict = {
         "cycle": dt,
         "average_window": dt if avg else max(cfg.average_window, st["min_average_samples_inst"] * dt),
-        "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"]},
+        "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"],
+                   "spread_window": win if avg else min(win, max(cfg.steady_window, st["spread_window_samples_inst"] * dt)),
+                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt))},
         "load_exponent": tagmap.load_exponent,
     }
     notes = {}
@@ -210,6 +262,13 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     logged = set(aligned.values)
     not_logged = [p for p in MONITORED if p not in logged]
     over, notes = eds_overrides(aligned, m, not_logged)
+    tol = over["steady"]["load_tolerance"]
+    longest, at = longest_steady_demand(aligned, m, tol)
+    if longest < notes["steady_window_s"] - 1e-9:
+        raise NoSteadyWindowError(
+            f"{log}: no steady window: the longest stretch with the demand unchanged (load within {tol:g} %, same "
+            f"mode) and every channel fresh is {longest:g} s (from {_utc(aligned, at) if len(aligned) else '-'}), "
+            f"the EDS needs {notes['steady_window_s']:g} s; nothing can be judged")
     prepare_out_dir(out, force)
     with tempfile.TemporaryDirectory() as td:
         over["expert_knowledge"] = str(_offline_knowledge(Path(td)))
@@ -225,6 +284,11 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     if figures:
         summary["figures"] = _figures(out, res, summary, aligned, eds)
         _atomic_json(out / "summary.json", summary)
+    if not summary["judged"] and not summary["reference"]["outside_coverage_events"]:
+        # (outside the coverage of a log-trained reference the log is not bad data: judgement is suspended and
+        # the summary says so)
+        raise NoSteadyWindowError(f"{log}: {summary['no_steady_window']} (the steady-state test of the EDS; "
+                                  f"{out / 'summary.json'} and the time series say where it failed)")
     return DiagnosisResult(summary=summary, events=res["events"], out_dir=out, aligned=aligned)
 
 
@@ -354,6 +418,7 @@ def frozen_findings(raw, aligned: AlignedLog, m: TagMap, res: dict, eds, window:
     (``[failure.saturation]``) is not frozen.
     """
     cfg = eds.config
+    fst = log_settings()["eds"]
     mon = res["monitored"]
     out = []
     for sig, cs in raw.channels.items():
@@ -394,6 +459,15 @@ def frozen_findings(raw, aligned: AlignedLog, m: TagMap, res: dict, eds, window:
                 flips = np.count_nonzero(d[1:] * d[:-1] < 0)
                 noisy = (np.count_nonzero(d) >= 0.5 * d.size and flips >= cfg.noise_flip_fraction * max(1, np.count_nonzero(d))
                          and float(np.std(d)) >= 3.0 * max(res_step, 1e-12))
+                if not noisy:
+                    # the channel's own history: how often a live sample repeated the previous one (Laplace
+                    # estimate over up to `frozen_history_windows` windows before the run); a run of L repeats
+                    # that the live channel would show with a probability below `frozen_run_probability` is frozen
+                    hist = v[(t >= t[a] - fst["frozen_history_windows"] * window) & (t < t[a])]
+                    dh = np.diff(hist[np.isfinite(hist)])
+                    if dh.size >= fst["frozen_history_min_samples"]:
+                        p_same = (np.count_nonzero(dh == 0) + 1.0) / (dh.size + 2.0)
+                        noisy = (b - a) * math.log(p_same) < math.log(fst["frozen_run_probability"])
             if noisy or moved > max(cfg.frozen_reference_change, 3.0 * res_step / abs(val)):
                 out.append({"time": float(t[a]), "end": float(t[b]), "signal": sig, "classification": "sensor_failure",
                             "kind": "frozen", "value": val, "reference_moved": moved,

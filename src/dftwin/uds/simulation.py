@@ -23,7 +23,10 @@ from typing import Any
 import numpy as np
 
 from ..control.actuator_watch import ActuatorWatch
-from ..control.load_acceptance import LoadAcceptance
+from ..control.tables import load_ecs_config
+from ..engine.spec import EngineSpec
+from ..engines import EngineDataSet, resolve, using
+from ..control.load_acceptance import FuelFaultLoadShare, LoadAcceptance
 from ..control.protection_config import load_protection_config
 from ..control.sensor_supervisor import ControlSensorSupervisor
 from ..engine.plant import EWG, GVU, RACK
@@ -31,6 +34,8 @@ from ..faults.degradation import DegradationSchedule, health_columns
 from ..faults.injector import FaultInjector
 from ..safety.ams import AlarmMonitor
 from ..safety.ess import GasSafety
+from ..safety.gas_detection import GasLeakMonitor
+from ..safety.limits import load_gas_detection_config
 from ..safety.overspeed import OverspeedTrip
 from ..scenario import Scenario
 from ..signals import MODES, MONITORED, SENSORS
@@ -175,20 +180,39 @@ class UnifiedDigitalSystem:
         EDS cycle [s].
     cf_ramp : float
         Time over which a new correction factor is ramped in [s] (0: a step).
+    engine : str, path or EngineDataSet, optional
+        The engine (:mod:`dftwin.engines`: a shipped name or a data set folder; default the engine
+        in force). Its engine, ECS, alarm, safety and protection data build the loop; the
+        scenario's ``load_model``, else the data set's, is the shaft load.
     """
 
     def __init__(self, scenario: Scenario, model=None, eds_options: dict | None = None, dt: float = DEFAULT_DT,
-                 eds_period: float = 0.1, cf_ramp: float = 2.0) -> None:
+                 eds_period: float = 0.1, cf_ramp: float = 2.0,
+                 engine: str | Path | EngineDataSet | None = None) -> None:
+        #: The engine data set the loop is built from (every data file of the run).
+        self.engine = resolve(engine)
+        with using(self.engine):
+            self._build(scenario, model, eds_options, dt, eds_period, cf_ramp)
+
+    def _build(self, scenario, model, eds_options, dt, eds_period, cf_ramp) -> None:
+        eng = self.engine
+        _check_cylinders(scenario)
         self.scenario = scenario
         self.dt = dt
         op = scenario.operating_point
-        self.twin = settled_twin(op, dt=dt)
+        self.load_model = scenario.load_model or eng.load_model
+        self.twin = settled_twin(op, dt=dt, spec=EngineSpec.load(eng.spec), ecs_config=load_ecs_config(eng.ecs),
+                                 load_model=self.load_model)
         self.twin.time = 0.0
         self.fos = FaultInjector(list(scenario.faults), dt, seed=scenario.seed)
         #: Mechanical degradations of the scenario: they act on the plant physics, never on readings.
         self.degradation = DegradationSchedule(scenario.degradations)
-        self.ams = AlarmMonitor()
-        self.ess = GasSafety()
+        self.ams = AlarmMonitor(eng.alarms)
+        self.ess = GasSafety(eng.ess)
+        pl = self.twin.plant
+        #: Gas detection in the double-walled gas pipe ventilation and the GVU mass balance (data/ess.toml).
+        self.gas_monitor = GasLeakMonitor(pl.v_gm * 1e5 / (pl.r_gas * pl.t_gas), load_gas_detection_config(eng.ess),
+                                          seed=scenario.seed)
         self.eds = None
         self.notices: list[str] = []
         if scenario.uds_enabled:
@@ -219,13 +243,16 @@ class UnifiedDigitalSystem:
         self.views: dict[str, float] = {}
         # closed-loop protection (data/protection.toml): control-sensor validation, overspeed trip,
         # loading ramp, actuator watch
-        prot = load_protection_config()
+        prot = load_protection_config(eng.protection)
         self._prot = prot
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
         self.acceptance = LoadAcceptance(prot["load_acceptance"], scenario.load_at(0.0))
-        self.actuator_watch = ActuatorWatch(prot["actuator_watch"], dt)
+        pl = self.twin.plant
+        self.actuator_watch = ActuatorWatch(prot["actuator_watch"], dt, time_constants={
+            "fuel_rack": pl.tau_rack, "waste_gate_valve": pl.tau_ewg, "gvu_valve": pl.tau_gvu})
         self.load_demanded = scenario.load_at(0.0)
+        self._fuel_share: FuelFaultLoadShare | None = None
         self.load_limits: list[dict] = []
         self.loop_detections: list[dict] = []
         self._ramping = False
@@ -338,22 +365,19 @@ class UnifiedDigitalSystem:
         """Demanded load -> the load the engine accepts (loading ramp), set on the twin."""
         tw = self.twin
         demand = self.scenario.load_at(t)
-        fuel_faulty = bool(self._actuator_faulty() & {"fuel_rack", "gas_admission_valve"})
+        gas = bool(tw.gas_mode[0])
+        # the fuel actuator of the running mode does not follow its command (after a gas trip the diesel rack
+        # carries the engine again)
+        fuel_faulty = ("gas_admission_valve" if gas else "fuel_rack") in self._actuator_faulty()
         if t == 0.0:
             applied = self.acceptance.applied
         elif fuel_faulty:
-            # a fuel actuator that does not follow: the engine takes no more load, and sheds load along the
-            # unloading ramp while its speed sags (the PMS load reduction the class rules ask for), and takes
-            # load back (up to the demand) while the speed is high
-            band = self.acceptance.speed_band * tw.ecs.governor.setpoint
-            n = self.supervisor.speed_vote
-            target = self.acceptance.applied
-            if math.isfinite(n) and n < tw.ecs.governor.setpoint - band:
-                target = 0.0
-            elif math.isfinite(n) and n > tw.ecs.governor.setpoint + band:
-                target = demand
-            applied = self.acceptance.update(min(target, demand) if target < self.acceptance.applied else target,
-                                             bool(tw.gas_mode[0]), self.dt)
+            # the governor has lost its authority: the PMS holds the frequency by the set's load share
+            # (droop with frequency restoration, dftwin.control.load_acceptance.FuelFaultLoadShare)
+            if self._fuel_share is None:
+                self._fuel_share = FuelFaultLoadShare(self._prot["load_acceptance"], self.acceptance.applied)
+            applied = self._fuel_share.update(self.supervisor.speed_vote, tw.ecs.governor.setpoint, self.dt, demand)
+            self.acceptance.applied = applied
         else:
             applied = self.acceptance.update(demand, bool(tw.gas_mode[0]), self.dt)
         self.load_demanded = demand
@@ -490,15 +514,44 @@ class UnifiedDigitalSystem:
             self.alarms.append({"time": ev["time"], "signal": ev["signal"], "level": ev["level"], "state": ev["state"]})
         if self.ams.shutdown and self.shutdown_time is None:
             self._shutdown(t, "AMS", "engine shutdown: fuel cut off")
+        leak = self.fos.gas_leak(t) if gas else 0.0  # diesel mode: gas supply shut off, pipe vented
+        self._gas_detection(t, leak, gas, out)
         if gas:
-            leak = self.fos.gas_leak(t)
             tw.gas_leak[0] = leak
-            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0])):
+            for ev in self.ess.update(t, view, mode=mode, setpoints=setpoints, gas_leak_kg_s=leak, load=float(tw.load[0]),
+                                      lel=self.gas_monitor.reading, valve_faults=self._actuator_faulty()):
                 self._emit(ev)
             if self.ess.trip_requested:
                 self._transfer_to_diesel(t, self.ess.trip_reason or "gas trip", self._rec)
                 self.ess.acknowledge()
                 tw.gas_leak[0] = 0.0  # gas supply shut off: the leak stops
+
+    def _gas_detection(self, t: float, leak: float, gas: bool, out: dict) -> None:
+        """Double-walled pipe gas detector (AMS alarm at 20 % LEL) and GVU mass balance: one detection per leak."""
+        found = self.gas_monitor.update(t, self.dt, leak, gas_mode=gas, gvu_flow=float(out.get("gvu_mass_flow", math.nan)),
+                                        admitted=float(out.get("gas_mass_flow", math.nan)),
+                                        manifold_pressure=float(self.measured.get("gas_manifold_pressure", math.nan)))
+        for f in found:
+            if f["what"] == "alarm_cleared":
+                ev = {"time": t, "source": "AMS", "kind": "alarm", "signal": "gas_leak", "severity": "alarm",
+                      "level": "alarm", "state": "cleared", "message": f"ALARM gas_detection cleared: {f['message']}",
+                      "name": "gas_detection"}
+                self.ams.log.append(ev)
+                self._emit(ev)
+                self.alarms.append({"time": t, "signal": "gas_leak", "level": "alarm", "state": "cleared"})
+                continue
+            name = "gas_detection" if f["what"] == "alarm_raised" else "gas_flow_imbalance"
+            if f["detection"]:
+                self.loop_detections.append({"time": t, "signal": "gas_leak", "classification": "mechanical_failure",
+                                             "kind": name, "component": "gas_piping", "source": "ESS", "deviation": None,
+                                             "message": f["message"]})
+            if f["what"] == "alarm_raised":
+                self._ams_external(t, name, "gas_leak", "alarm", f["message"])
+            elif f["detection"]:
+                self._ams_external(t, name, "gas_leak", "warning", f["message"])
+            else:
+                self._emit({"time": t, "source": "ESS", "kind": "notice", "signal": "gas_leak", "severity": "warning",
+                            "message": f["message"]})
 
     def _actuator_pairs(self) -> dict[str, tuple[float, float]]:
         """Command and position of every actuator [% of full scale; GAV: command vs delivered duration]."""
@@ -515,21 +568,26 @@ class UnifiedDigitalSystem:
         }
 
     def _watch_actuators(self, t: float) -> None:
-        """Loop-side actuator watch: the fuel actuators' lag always (a lag makes the governor hunt: the ECS
-        reports it and detunes the governor), command vs position when the EDS does not run (the EDS's own
-        monitor does it otherwise)."""
+        """Loop-side actuator watch, with or without the EDS: the fuel actuators' lag (a lag makes the governor
+        hunt: the ECS reports it and detunes the governor) and command vs position of every actuator (a gas
+        valve that does not follow is an ESS gas trip; the EDS's own monitor suspends its corrections)."""
         pairs = self._actuator_pairs()
         if not self._hunting_warned:
             for name, r in self.actuator_watch.update_lag(pairs):
                 if self.eds is None or name not in self._actuator_faulty():
                     self._report_fuel_actuator_lag(t, name, r)
                 break
-        if self.eds is not None:
-            return
-        for name, err in self.actuator_watch.update(t, pairs):
-            msg = (f"{name.replace('_', ' ')} does not follow its command (error {err:+.1f} % of full scale for "
-                   f"{self.actuator_watch.response_time:g} s): actuator fault")
-            self.loop_detections.append({"time": t, "signal": name, "classification": "actuator_fault", "kind": "command",
+        w = self.actuator_watch
+        for name, err in w.update(t, pairs) + w.update_response(t, pairs):
+            if w.how.get(name) == "response":
+                msg = (f"{name.replace('_', ' ')} does not respond to its command as it should (position "
+                       f"{err:+.1f} % of full scale from its expected first-order response for {w.response_confirm:g} s: "
+                       "delayed or sticking): actuator fault; no sensor correction while it lasts")
+            else:
+                msg = (f"{name.replace('_', ' ')} does not follow its command (error {err:+.1f} % of full scale for "
+                       f"{w.limits(name)[1]:g} s): actuator fault; no sensor correction while it lasts")
+            self.loop_detections.append({"time": t, "signal": name, "classification": "actuator_fault",
+                                         "kind": w.how.get(name, "command"),
                                          "source": "ECS", "deviation": err / 100.0, "message": msg})
             self._emit({"time": t, "source": "ECS", "kind": "actuator_fault", "signal": name, "severity": "alarm",
                         "message": msg, "classification": "actuator_fault"})
@@ -545,7 +603,9 @@ class UnifiedDigitalSystem:
         return view
 
     def _eds_cycle(self, t: float, out: dict) -> None:
-        if self.eds is None or t + 1e-9 < self._next_eds:
+        # the EDS diagnoses a running engine: after a shutdown (fuel cut off) the engine runs down and its
+        # readings leave their ranges without any sensor being at fault
+        if self.eds is None or t + 1e-9 < self._next_eds or self.shutdown_time is not None:
             return
         self._next_eds = t + self.eds_period
         view = self._eds_view(out)
@@ -590,8 +650,10 @@ class UnifiedDigitalSystem:
         rec = Recorder(out_dir, cols, force=force, summary=summary) if out_dir is not None else _MemoryRecorder(cols)
         self._rec = rec
         steps = int(round(sc.duration / self.dt))
+        summary["engine"] = self.engine.name
+        summary["load_model"] = self.load_model
         wall0 = _time.perf_counter()
-        with rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
+        with using(self.engine), rec, self._record_on_stop(summary), progress(sc.duration, desc=sc.name, disable=(None if show_progress is None else not show_progress)) as bar:
             for note in self.notices:
                 rec.event({"time": 0.0, "source": "UDS", "kind": "notice", "signal": None, "severity": "info", "message": note})
             for k in range(steps + 1):
@@ -670,20 +732,39 @@ class UnifiedDigitalSystem:
             d["degradations_true"] = self.degradation.health_index(float(self.twin.time))
         if self.eds is not None:
             # one detection per cause: the EDS's echo of a failure the loop reported (set_sensor_status) is dropped
+            # and an actuator fault the ECS's own watch reported is not reported twice
             mine = {(x["signal"], x["classification"]) for x in self.loop_detections}
-            eds_dets = [x for x in self.eds.detections if not (x.get("source") == "control-sensor validation"
-                                                                and (x["signal"], x["classification"]) in mine)]
+            eds_dets = [x for x in self.eds.detections if not (
+                (x.get("source") == "control-sensor validation" or x["classification"] == "actuator_fault")
+                and (x["signal"], x["classification"]) in mine)]
             d["detections"] = sorted(eds_dets + self.loop_detections, key=lambda x: x["time"])
             d["corrections"] = list(self.eds.corrections)
             d["messages"] = list(self.eds.messages)
             d["final_reference"] = {k: float(v) for k, v in self.eds.reference.items() if k in MONITORED}
             d["correction_factors"] = dict(self.eds.correction_factors)
+            if getattr(self.eds, "health", None) is not None:
+                # the EDS's estimated health index per component (dftwin.eds.health): a trend before an alarm
+                d["degradations_estimated"] = self.eds.health.summary()
             d["imposed"] = list(self.imposed_log)
         return d
 
 
+def _check_cylinders(scenario: Scenario) -> None:
+    """A degradation of more cylinders than the engine has (a scenario written for a larger engine)."""
+    from ..errors import ScenarioError
+    from ..faults.degradation import engine_cylinders
+
+    n = engine_cylinders()
+    for i, g in enumerate(scenario.degradations):
+        if g.cylinders > n:
+            raise ScenarioError(f"{scenario.source or scenario.name}: degradations[{i}].cylinders: {g.cylinders} is out of "
+                                f"range for this engine; allowed: an integer >= 1 and <= {n} (the cylinders of the engine)")
+
+
 def run_scenario(scenario: Scenario, out_dir: str | Path | None = None, *, force: bool = False, model=None,
-                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT) -> RunResult:
-    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`)."""
-    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt)
+                 eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT,
+                 engine: str | Path | EngineDataSet | None = None) -> RunResult:
+    """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`) on ``engine``
+    (a shipped name or a data set folder; default the engine in force, :func:`dftwin.engines.active`)."""
+    uds = UnifiedDigitalSystem(scenario, model=model, eds_options=eds_options, dt=dt, engine=engine)
     return uds.run(out_dir, force=force, show_progress=show_progress)
