@@ -239,7 +239,7 @@ def test_measured_signature_error_lets_a_sensor_fault_on_the_same_reading_be_iso
     n = 6
     chol = np.eye(n) * 0.002
     hyps, _ = _with_degradation(n)
-    sizes, curve = hyps[-1][3], hyps[-1][4]
+    curve = hyps[-1][4]
     v = curve[2] / 0.12  # the direction of the response (on the curve between breakpoints 0.1 and 1)
     r = 0.08 / v[0] * v  # a degradation moving parameter 0 by +8 %
     r[0] += 0.03

@@ -94,7 +94,7 @@ def measure(seed: int = 1, floor: float = 0.005, max_time: float = 400.0, verbos
     axis = list(MONITORED)
     sets = load_signature_doc(read_signatures("degradation"), axis, "data/signatures/degradation.json")
     ratios: dict[str, dict[str, list[float]]] = {}
-    for i, (mode, load, cond, comp, sev, ih, _) in enumerate(rows):
+    for i, (mode, load, cond, comp, _sev, ih, _) in enumerate(rows):
         if comp is None:
             continue
         true = _rd(values[:, i], values[:, ih])
