@@ -65,6 +65,17 @@ def _pair(a, b, opt_a: str, opt_b: str) -> None:
     _files(opt_b, b)
 
 
+def _web(value: str | None) -> tuple[str, int] | None:
+    """``--web HOST:PORT`` or ``:PORT`` (127.0.0.1: this machine only) as ``(host, port)``."""
+    if value is None:
+        return None
+    host, _, port = value.rpartition(":")
+    try:
+        return (host or "127.0.0.1", _port(port))
+    except argparse.ArgumentTypeError as exc:
+        raise DftwinInputError(f"--web {value!r}: HOST:PORT or :PORT ({exc})") from None
+
+
 def cmd_serve_engine(args) -> int:
     """``dftwin serve-engine``."""
     _need_extra()
@@ -94,8 +105,12 @@ def cmd_serve_engine(args) -> int:
     print(f"dftwin serve-engine: {sc.name} on opc.tcp://{args.host}:{args.port} (time factor {args.time_factor:g}; "
           f"endpoints {' + '.join(kinds)}; writes {'by ' + ', '.join(writers) if writers else 'disabled: read-only'})"
           + (f"; Modbus TCP on {args.host}:{args.modbus_port}" if args.modbus_port else ""), flush=True)
+    web = _web(args.web)
+    if web is not None:
+        print(f"dftwin serve-engine: console on http://{web[0]}:{web[1]}/ (a read-only monitor of this server)",
+              flush=True)
     try:
-        serve_engine(sc, opt)
+        serve_engine(sc, opt, web=web)
     except OSError as exc:
         raise DftwinInputError(f"--port {args.port}: cannot listen on {args.host} ({exc.strerror or exc})") from None
     return 0
@@ -131,13 +146,7 @@ def cmd_monitor(args) -> int:
         publish = {"url": args.publish, "security": parse_endpoints(args.publish_security)}
     if args.out is not None and os.path.isdir(args.out) and os.listdir(args.out) and not args.force:
         raise DftwinInputError(f"--out {args.out}: the directory is not empty (use --force)")
-    web = None
-    if args.web is not None:
-        host, _, port = args.web.rpartition(":")
-        try:
-            web = (host or "127.0.0.1", _port(port))
-        except argparse.ArgumentTypeError as exc:
-            raise DftwinInputError(f"--web {args.web!r}: HOST:PORT or :PORT ({exc})") from None
+    web = _web(args.web)
     model = load_default_model()
     if web is not None:
         print(f"dftwin monitor: console on http://{web[0]}:{web[1]}/", flush=True)
@@ -177,6 +186,8 @@ def register_cli(sub) -> None:
     p.add_argument("--certificate", default=None, help="server certificate file (default: self-signed, made on first use)")
     p.add_argument("--private-key", default=None, help="the server certificate's private key (PEM)")
     p.add_argument("--modbus-port", type=_port, default=None, help="also serve the readings as Modbus TCP registers")
+    p.add_argument("--web", default=None, help="browser console of the served engine on HOST:PORT (':8080' = "
+                                               "127.0.0.1:8080, this machine only); the EDS judges it read-only")
     p.set_defaults(func=cmd_serve_engine)
 
     p = sub.add_parser("monitor", help="run the EDS live as an OPC UA client of an engine",

@@ -323,8 +323,59 @@ class EngineServer:
                     await self.modbus.stop()
 
 
-def serve_engine(scenario, options: ServeOptions) -> None:
-    """Run ``scenario``'s engine as an OPC UA server until Ctrl-C or the duration (blocking)."""
+def serve_engine(scenario, options: ServeOptions, web: tuple[str, int] | None = None, model=None) -> None:
+    """Run ``scenario``'s engine as an OPC UA server until Ctrl-C or the duration (blocking).
+
+    Parameters
+    ----------
+    scenario : dftwin.scenario.Scenario
+        The engine's scenario (operating point, load steps, FOS faults).
+    options : ServeOptions
+        Address, time factor, users and security of the server.
+    web : (str, int), optional
+        ``(host, port)`` of a browser console of the served engine: a read-only monitor
+        (:class:`dftwin.live.client.Monitor`, anonymous, never writes) attached to this server in
+        the same process, so the console shows what any client of the server sees, judged by the EDS.
+    model : reference model, optional
+        The console's EDS reference (default: the engine's shipped model).
+    """
     eng = LiveEngine(scenario)
     srv = EngineServer(eng, options)
-    asyncio.run(srv.run())
+    if web is None:
+        asyncio.run(srv.run())
+    else:
+        asyncio.run(serve_with_console(srv, options, web, model))
+
+
+async def serve_with_console(srv: "EngineServer", options: ServeOptions, web: tuple[str, int], model=None):
+    """Run ``srv`` and, once it listens, a read-only monitor of it serving the console on ``web``.
+
+    Returns the monitor (its ``console`` holds the state the page shows) when the server stops.
+    """
+    from .client import Monitor
+    from .nodes import load_tag_map
+
+    if model is None:
+        from ..ddmodel.default import load_default_model
+
+        model = load_default_model()
+    task = asyncio.create_task(srv.run())
+    ready = asyncio.create_task(srv.ready.wait())
+    await asyncio.wait([task, ready], return_when=asyncio.FIRST_COMPLETED)
+    if task.done():
+        ready.cancel()
+        task.result()
+        return None
+    host = "127.0.0.1" if options.host in ("", "0.0.0.0", "::") else options.host
+    mon = Monitor(f"opc.tcp://{host}:{options.port}", load_tag_map(None), model, None, web=web,
+                  duration=options.duration)
+    mtask = asyncio.create_task(mon.run())
+    try:
+        await task
+    finally:
+        mon.stop()
+        try:
+            await asyncio.wait_for(mtask, 10)
+        except (asyncio.TimeoutError, TimeoutError):
+            mtask.cancel()
+    return mon
