@@ -256,10 +256,13 @@ class EngineTwin:
         """Run until every engine is steady: returns True when converged.
 
         Converged means the relative change of every monitored output over the
-        last ``window`` seconds is below ``tolerance`` for every engine.
+        last ``window`` seconds is below ``tolerance`` for every engine. Afterwards
+        ``self.converged`` (bool per engine of the batch) says which engines met it at the
+        last check, so a batch that ran out of ``max_time`` names the points that did not settle.
         """
         steps = int(round(window / self.dt))
         prev = None
+        self.converged = np.zeros(1 if self.scalar else self.batch, dtype=bool)
         t_end = self.time + max_time
         keys = [k for k in MONITORED if k != "waste_gate_opening"] + ["engine_speed", "waste_gate_opening"]
         while self.time < t_end:
@@ -268,7 +271,8 @@ class EngineTwin:
             cur = np.array([np.asarray(self.outputs[k], dtype=float).reshape(-1) for k in keys])
             if prev is not None:
                 scale = np.maximum(np.abs(cur), 1.0)
-                if np.all(np.abs(cur - prev) / scale < tolerance):
+                self.converged = np.all(np.abs(cur - prev) / scale < tolerance, axis=0)
+                if np.all(self.converged):
                     return True
             prev = cur
         return False
@@ -358,7 +362,7 @@ def steady_state(points: Sequence[OperatingPoint] | OperatingPoint, **kwargs) ->
 
     twin = EngineTwin(points, **kwargs)
     warm_start(twin)
-    ok = twin.settle()
+    twin.settle()
     out = {k: np.atleast_1d(np.asarray(v, dtype=float)).copy() for k, v in twin.outputs.items()}
-    out["converged"] = np.full(twin.batch, ok)
+    out["converged"] = np.broadcast_to(twin.converged, (twin.batch,)).copy()
     return out
