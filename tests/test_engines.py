@@ -199,6 +199,21 @@ def test_cli_misspelt_engine_data_file_exit_2(tmp_path, capsys):
     assert "\n" not in err and "engine.toml" in err and "boer: unknown field" in err
 
 
+@pytest.mark.parametrize("kind", ["ecs", "protection", "thermal"])
+def test_cli_broken_toml_in_a_user_data_file_exit_2(tmp_path, capsys, kind):
+    """A syntax error in any file of a user's data set: one line naming the file, exit 2."""
+    from dftwin.cli import main
+
+    bad = tmp_path / f"{kind}.toml"
+    bad.write_text("[oops\nx = 1\n")
+    d = _user_data_set(tmp_path, files={kind: str(bad)})
+    with pytest.raises(SystemExit) as exc:  # checked when --engine is parsed, before any work
+        main(["steady", "--engine", str(d), "--mode", "diesel", "--load", "50"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{kind}.toml: line 1" in err and "Traceback" not in err
+
+
 # ---------------------------------------------------------------- one default
 def test_train_ddmodel_restarts_default_is_the_cli_default():
     import inspect

@@ -160,6 +160,12 @@ def _load_folder(folder: Path, shipped: bool) -> EngineDataSet:
             raise DataFileError(f"{where}: [files] {kind} = {rel!r}: no such {'folder' if folder_kind else 'file'}; "
                                 f"allowed: an existing {'folder' if folder_kind else 'file'} relative to {folder}")
         paths[kind] = p
+    if not shipped:  # a user's data set: every TOML file parsed before any work (one-line error, exit 2)
+        from .tomlio import read_toml
+
+        for kind, p in paths.items():
+            if p.suffix == ".toml" and p.is_file():
+                read_toml(p, what=f"{kind} data file of the engine data set {folder}", error=DataFileError)
     name = head.get("name", folder.name)
     return EngineDataSet(name=str(name), directory=folder.resolve(), description=str(head.get("description", "")),
                          load_model=load_model, shipped=shipped, **paths)

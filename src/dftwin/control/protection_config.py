@@ -7,11 +7,11 @@ from this file (every number with its source there).
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..errors import DftwinInputError
+from ..tomlio import read_toml
+
 
 _cache: dict[str, dict[str, Any]] = {}
 
@@ -36,9 +36,6 @@ def load_protection_config(path: str | Path | None = None) -> dict[str, Any]:
 
         default = active().protection
         if str(default) not in _cache:
-            _cache[str(default)] = tomllib.loads(default.read_text(encoding="utf-8"))
+            _cache[str(default)] = read_toml(default, what="protection data file (protection.toml)")
         return _cache[str(default)]
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise DftwinInputError(f"{path}: cannot read protection data file: {exc}") from None
+    return read_toml(path, what="protection data file (protection.toml)")

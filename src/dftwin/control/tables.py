@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import tomllib
+from ..tomlio import read_toml
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +17,8 @@ def load_ecs_config(path: str | Path | None = None) -> dict[str, Any]:
     if path is None:
         from ..engines import active
 
-        return tomllib.loads(active().ecs.read_text(encoding="utf-8"))
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise DftwinInputError(f"{path}: cannot read ECS data file: {exc}") from None
+        return read_toml(active().ecs, what="ECS data file (ecs.toml)")
+    return read_toml(path, what="ECS data file (ecs.toml)")
 
 
 class Table1D:

@@ -17,6 +17,7 @@ given explicitly, loaded with a warning.
 
 from __future__ import annotations
 
+from ..tomlio import read_toml
 import hashlib
 import json
 import os
@@ -34,14 +35,13 @@ def data_hash() -> str:
     The parsed TOML is hashed, not the bytes: editing a comment or a source note does not
     invalidate a trained model, changing a number does.
     """
-    import tomllib
 
     from ..engines import active
 
     h = hashlib.sha256()
     ds = active()
     for f in (ds.spec, ds.ecs):
-        data = tomllib.loads(f.read_text(encoding="utf-8"))
+        data = read_toml(f, what="engine data file")
         h.update(json.dumps(data, sort_keys=True).encode())
     return h.hexdigest()[:16]
 

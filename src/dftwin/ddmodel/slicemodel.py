@@ -8,6 +8,7 @@ Same public interface as the network model :class:`dftwin.ddmodel.model.DDModel`
 
 from __future__ import annotations
 
+from ..tomlio import read_toml
 import datetime as _dt
 import json
 import os
@@ -344,11 +345,10 @@ def thermostat_kinks() -> list[float]:
     From the engine data file of the engine in force, ``[charge_air_cooler]``: ``T_open + minimum_flow * band``
     and ``T_open + band`` (the valve share is ``clip((T - T_open) / band, minimum_flow, 1)``).
     """
-    import tomllib
 
     from ..engines import active
 
-    eng = tomllib.loads(active().spec.read_text(encoding="utf-8"))
+    eng = read_toml(active().spec, what="engine data file")
     c = eng.get("charge_air_cooler", {})
     try:
         t0, band, vmin = float(c["thermostat_opening_temperature"]), float(c["thermostat_band"]), float(c["thermostat_minimum_flow"])

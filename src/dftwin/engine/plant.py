@@ -28,7 +28,7 @@ written for pressure and temperature of an ideal gas.
 
 from __future__ import annotations
 
-import tomllib
+from ..tomlio import read_toml
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +49,7 @@ def _thermal() -> dict:
     """The parsed ``engine_thermal.toml`` of the engine in force (figures acting only away from fired operation)."""
     from ..engines import active
 
-    return tomllib.loads(active().thermal.read_text(encoding="utf-8"))
+    return read_toml(active().thermal, what="engine thermal data file (engine_thermal.toml)")
 
 
 N_STATES = 10

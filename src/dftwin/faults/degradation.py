@@ -25,6 +25,7 @@ Example
 
 from __future__ import annotations
 
+from ..tomlio import read_toml
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -44,13 +45,12 @@ _CYLINDERS: dict[str, int] = {}
 
 def engine_cylinders() -> int:
     """Cylinders of the engine in force (:func:`dftwin.engines.active`, its engine data file) [-]."""
-    import tomllib
 
     from ..engines import active
 
     f = active().spec
     if str(f) not in _CYLINDERS:
-        _CYLINDERS[str(f)] = int(tomllib.loads(f.read_text(encoding="utf-8"))["engine"]["cylinders"])
+        _CYLINDERS[str(f)] = int(read_toml(f, what="engine data file")["engine"]["cylinders"])
     return _CYLINDERS[str(f)]
 
 #: Components whose degradation may hit a group of cylinders only.
