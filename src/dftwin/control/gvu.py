@@ -3,7 +3,7 @@
 The setpoint comes from a load table (50DF project guide: gas pressure at the
 engine inlet rises with load). Gains by the Ziegler-Nichols closed-loop rule
 for a PI controller: Kp = 0.45 Ku, Ti = Tu / 1.2, with the ultimate gain Ku and
-period Tu measured on the twin (``python -m dftwin.control.tune_gvu``).
+period Tu measured on the twin (``python tools/tune_gvu.py``).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ amplitude after a small setpoint step; that gain is Ku and the oscillation
 period Tu. The PI rule is then Kp = 0.45 Ku, Ti = Tu / 1.2
 (:func:`dftwin.control.gvu.ziegler_nichols_pi`).
 
-Run: ``python -m dftwin.control.tune_gvu [--load 100]``; copy Ku and Tu into
+Run: ``python tools/tune_gvu.py [--load 100]``; copy Ku and Tu into
 ``[gvu]`` of ``data/ecs.toml``.
 """
 
@@ -17,13 +17,13 @@ import argparse
 
 import numpy as np
 
-from ..operating_point import OperatingPoint
+from dftwin.operating_point import OperatingPoint
 
 
 def _response(kp: float, load: float, duration: float = 20.0, step: float = 0.002):
     """Gas manifold pressure after a setpoint step with a P-only GVU controller of gain ``kp``."""
-    from ..twin import EngineTwin
-    from ..uds.warm_start import warm_start
+    from dftwin.twin import EngineTwin
+    from dftwin.uds.warm_start import warm_start
 
     tw = EngineTwin([OperatingPoint("gas", load)])
     warm_start(tw)
@@ -70,7 +70,7 @@ def main() -> None:
     ap.add_argument("--load", type=float, default=100.0, help="gas-mode load [%%] (default 100)")
     args = ap.parse_args()
     ku, tu = ultimate_gain(args.load)
-    from .gvu import ziegler_nichols_pi
+    from dftwin.control.gvu import ziegler_nichols_pi
 
     kp, ki = ziegler_nichols_pi(ku, tu)
     print(f"ultimate gain Ku = {ku:.4g} % valve/bar, ultimate period Tu = {tu:.4g} s at {args.load:g} % gas load")
