@@ -19,9 +19,9 @@ import asyncio
 import dataclasses
 import os
 import shutil
-import socket
 
 import pytest
+from live_helpers import config_dir, free_port, start_server  # noqa: F401 (config_dir: a fixture)
 
 pytest.importorskip("asyncua", reason="the optional extra 'live' (asyncua) is not installed")
 
@@ -53,23 +53,11 @@ def _playwright():
     return async_playwright
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+_free_port = free_port
 
 
 async def _engine(scenario, port, users, tf=4.0):
-    from dftwin.live.engine import LiveEngine
-    from dftwin.live.server import EngineServer, ServeOptions
-
-    srv = EngineServer(LiveEngine(scenario), ServeOptions(port=port, time_factor=tf, users=users))
-    task = asyncio.create_task(srv.run())
-    ready = asyncio.create_task(srv.ready.wait())
-    await asyncio.wait([task, ready], timeout=30, return_when=asyncio.FIRST_COMPLETED)
-    if task.done():
-        task.result()
-    return srv, task
+    return await start_server(scenario, port, time_factor=tf, users=users)
 
 
 async def _canvas_ink(page, name: str) -> int:
@@ -80,9 +68,7 @@ async def _canvas_ink(page, name: str) -> int:
         return n; }""", f"c_{name}")
 
 
-@pytest.fixture(autouse=True)
-def _config_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
+pytestmark = pytest.mark.usefixtures("config_dir")
 
 
 def test_console_in_chromium_trends_alarm_acknowledge_several_viewers():

@@ -9,7 +9,6 @@ import asyncio
 import dataclasses
 import json
 import math
-import socket
 
 import pytest
 
@@ -20,42 +19,21 @@ from asyncua import Client, ua  # noqa: E402
 
 from dftwin.cases import case_scenario  # noqa: E402
 from dftwin.live.client import Monitor  # noqa: E402
-from dftwin.live.engine import LiveEngine  # noqa: E402
 from dftwin.live.modbus import decode, load_register_map  # noqa: E402
 from dftwin.live.nodes import load_tag_map  # noqa: E402
-from dftwin.live.server import EngineServer, ServeOptions  # noqa: E402
+from live_helpers import config_dir, free_port, start_server, stop_server  # noqa: E402, F401 (config_dir: a fixture)
 
 NS = "urn:dftwin:virtual-engine"
 USERS = {"operator": "test-password"}
 
 
-@pytest.fixture(autouse=True)
-def _config_dir(tmp_path, monkeypatch):
-    """Certificates made on first use go to a temporary config directory, not the user's."""
-    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+pytestmark = pytest.mark.usefixtures("config_dir")
+_free_port, _stop = free_port, stop_server
 
 
 async def _start(port, tf=5.0, duration=None, modbus_port=None, case="U-1", scenario=None):
-    eng = LiveEngine(scenario if scenario is not None else case_scenario(case))
-    srv = EngineServer(eng, ServeOptions(port=port, time_factor=tf, users=USERS, duration=duration, modbus_port=modbus_port))
-    task = asyncio.create_task(srv.run())
-    ready = asyncio.create_task(srv.ready.wait())
-    await asyncio.wait([task, ready], timeout=30, return_when=asyncio.FIRST_COMPLETED)
-    if task.done():
-        task.result()
-    assert srv.ready.is_set()
-    return srv, task
-
-
-async def _stop(srv, task):
-    srv.stop()
-    await asyncio.wait_for(task, 10)
+    return await start_server(scenario if scenario is not None else case_scenario(case), port, time_factor=tf,
+                              users=USERS, duration=duration, modbus_port=modbus_port)
 
 
 def _nid(name, idx):

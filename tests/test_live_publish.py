@@ -6,7 +6,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
-import socket
 
 import pytest
 
@@ -16,24 +15,16 @@ from asyncua import Client, ua  # noqa: E402
 
 from dftwin.cases import case_scenario  # noqa: E402
 from dftwin.live.client import Monitor  # noqa: E402
-from dftwin.live.engine import LiveEngine  # noqa: E402
 from dftwin.live.nodes import load_tag_map  # noqa: E402
 from dftwin.live.publish import latest_verdicts, sensor_health  # noqa: E402
-from dftwin.live.server import EngineServer, ServeOptions  # noqa: E402
+from live_helpers import config_dir, free_port, start_server, stop_server  # noqa: E402, F401 (config_dir: a fixture)
 from dftwin.signals import SENSORS  # noqa: E402
 
 MNS = "urn:dftwin:monitor"
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(autouse=True)
-def _config_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
+pytestmark = pytest.mark.usefixtures("config_dir")
+_free_port = free_port
 
 
 def _healthy():
@@ -42,13 +33,7 @@ def _healthy():
 
 
 async def _start(port, tf=4.0, users=None):
-    srv = EngineServer(LiveEngine(_healthy()), ServeOptions(port=port, time_factor=tf, users=users or {}))
-    task = asyncio.create_task(srv.run())
-    ready = asyncio.create_task(srv.ready.wait())
-    await asyncio.wait([task, ready], timeout=30, return_when=asyncio.FIRST_COMPLETED)
-    if task.done():
-        task.result()
-    return srv, task
+    return await start_server(_healthy(), port, time_factor=tf, users=users or {})
 
 
 def test_ne107_rules():

@@ -8,7 +8,6 @@ config directory).
 from __future__ import annotations
 
 import asyncio
-import socket
 
 import pytest
 
@@ -19,7 +18,6 @@ from asyncua.crypto import security_policies  # noqa: E402
 
 from dftwin.cases import case_scenario  # noqa: E402
 from dftwin.errors import DftwinInputError  # noqa: E402
-from dftwin.live.engine import LiveEngine  # noqa: E402
 from dftwin.live.security import (  # noqa: E402
     application_uri,
     ensure_certificate,
@@ -27,38 +25,18 @@ from dftwin.live.security import (  # noqa: E402
     parse_endpoints,
     read_password,
 )
-from dftwin.live.server import EngineServer, ServeOptions  # noqa: E402
+from live_helpers import config_dir, free_port, start_server, stop_server  # noqa: E402, F401 (config_dir: a fixture)
 
 NS = "urn:dftwin:virtual-engine"
 USERS = {"operator": "s3cret-for-tests"}
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(autouse=True)
-def _config_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
+pytestmark = pytest.mark.usefixtures("config_dir")
+_free_port, _stop = free_port, stop_server
 
 
 async def _start(port, **kw):
-    eng = LiveEngine(case_scenario("U-1"))
-    srv = EngineServer(eng, ServeOptions(port=port, time_factor=2.0, users=USERS, **kw))
-    task = asyncio.create_task(srv.run())
-    ready = asyncio.create_task(srv.ready.wait())
-    await asyncio.wait([task, ready], timeout=30, return_when=asyncio.FIRST_COMPLETED)
-    if task.done():
-        task.result()
-    assert srv.ready.is_set()
-    return srv, task
-
-
-async def _stop(srv, task):
-    srv.stop()
-    await asyncio.wait_for(task, 10)
+    return await start_server(case_scenario("U-1"), port, time_factor=2.0, users=USERS, **kw)
 
 
 async def _write_load(c, value=60.0):

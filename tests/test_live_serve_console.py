@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 
 import pytest
 
@@ -17,17 +16,11 @@ from dftwin.cases import case_scenario  # noqa: E402
 from dftwin.cli import main  # noqa: E402
 from dftwin.live.engine import LiveEngine  # noqa: E402
 from dftwin.live.server import EngineServer, ServeOptions, serve_with_console  # noqa: E402
+from live_helpers import config_dir, free_port  # noqa: E402, F401 (config_dir: a fixture)
 
 
-@pytest.fixture(autouse=True)
-def _config_dir(tmp_path, monkeypatch):
-    monkeypatch.setenv("DFTWIN_CONFIG", str(tmp_path / "config"))
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+pytestmark = pytest.mark.usefixtures("config_dir")
+_free_port = free_port
 
 
 async def _get(port: int, path: str) -> dict:
