@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from dftwin.logs.compare import offline_verdicts, online_verdicts  # the test uses the same comparison
+
 
 def first_verdict(summary: dict, faulty_start: float = 10.0):
     """(sensor, first CF or None, classification) of the first correction, else the first detection."""
@@ -31,31 +33,6 @@ def first_verdict(summary: dict, faulty_start: float = 10.0):
         d = dets[0]
         return d["signal"], None, d["classification"]
     return None, None, None
-
-
-SENSOR_CLASSES = ("sensor_abnormality", "sensor_failure")
-
-
-def online_verdicts(summary: dict, onset: float = 0.0) -> dict:
-    """Online: {(sensor, classification): first CF or None} of the detections and corrections from ``onset``."""
-    out: dict = {}
-    for d in summary.get("detections", []):
-        if d.get("classification") in SENSOR_CLASSES and d.get("signal") and d["time"] >= onset - 1e-9:
-            out.setdefault((d["signal"], d["classification"]), None)
-    for c in sorted(summary.get("corrections", []), key=lambda c: c["time"]):
-        k = (c["signal"], "sensor_abnormality")
-        if out.get(k) is None:
-            out[k] = float(c["factor"])
-    return out
-
-
-def offline_verdicts(summary: dict) -> dict:
-    """Offline: {(sensor, classification): first proposed CF or None} of the findings."""
-    out: dict = {}
-    for f in summary.get("findings", []):
-        if f["classification"] in SENSOR_CLASSES:
-            out[(f["signal"], f["classification"])] = f.get("cf_first")
-    return out
 
 
 def main(argv=None) -> int:
