@@ -32,7 +32,7 @@ import dataclasses
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from .errors import DftwinInputError
 from .operating_point import OperatingPoint
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import MONITORED, SIGNALS
+
+#: The load models of the twin (:class:`dftwin.twin.EngineTwin`).
+LoadModelName = Literal["constant_torque", "propeller"]
 
 __all__ = ["Result", "load_model", "run", "run_case", "make_scenario", "steady", "units_of"]
 
@@ -180,7 +183,7 @@ def steady(mode_or_points: str | OperatingPoint | Sequence[OperatingPoint], load
 
     points = _points(mode_or_points, load, conditions)
     with using(engine) as eng:
-        twin = EngineTwin(points, load_model=load_model or eng.load_model)
+        twin = EngineTwin(points, load_model=cast(LoadModelName, load_model or eng.load_model))
         warm_start(twin)
         twin.settle(tolerance=tolerance)
     keys = [*MONITORED, "engine_speed"]

@@ -31,6 +31,8 @@ same shape. Both check every key and value and raise
 
 from __future__ import annotations
 
+import os
+
 import difflib
 import math
 import re
@@ -307,7 +309,7 @@ def _default_name(where: str, source: str | None) -> str:
 # --------------------------------------------------------------------------- public entry points
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | os.PathLike) -> Scenario:
     """Read and validate a scenario file.
 
     Parameters

@@ -13,6 +13,8 @@ studies (``dftwin case``) and the fault campaign.
 
 from __future__ import annotations
 
+import os
+
 import contextlib
 import math
 import time as _time
@@ -761,7 +763,7 @@ def _check_cylinders(scenario: Scenario) -> None:
                                 f"range for this engine; allowed: an integer >= 1 and <= {n} (the cylinders of the engine)")
 
 
-def run_scenario(scenario: Scenario, out_dir: str | Path | None = None, *, force: bool = False, model=None,
+def run_scenario(scenario: Scenario, out_dir: str | os.PathLike | None = None, *, force: bool = False, model=None,
                  eds_options: dict | None = None, show_progress: bool | None = None, dt: float = DEFAULT_DT,
                  engine: str | Path | EngineDataSet | None = None) -> RunResult:
     """Run one scenario through the UDS loop (see :class:`UnifiedDigitalSystem`) on ``engine``
