@@ -198,6 +198,13 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         if name not in known or not isinstance(v, list) or len(v) != 2:
             raise DataFileError(f"{fw} saturation.{name}: must be a known signal = [low, high]")
         sat[name] = (float(v[0]), float(v[1]))
+    fo = _table(fa, "follow", fw)
+    unknown = sorted(set(fo) - {"load_change", "min_change", "ratio"})
+    if unknown:
+        raise DataFileError(f"{fw} follow: unknown field {unknown[0]!r}; allowed: load_change, min_change, ratio")
+    for key, lo, hi in (("load_change", 0.5, 100.0), ("min_change", 1e-4, 1.0), ("ratio", 0.0, 1.0)):
+        if key in fo:
+            _num(fo, key, f"{fw} follow", lo, hi)
     ac = _table(raw, "actuator", where)
     aw = f"{where} [actuator]"
     a_thr = _num(ac, "threshold", aw, positive=True)

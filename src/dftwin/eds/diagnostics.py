@@ -237,6 +237,15 @@ class EngineDiagnostics:
         #: Measured noise beyond this multiple of the transmitter class: a noise failure [-].
         self.noise_failure_factor = float(fr.get("noise_factor", 10.0))
         self.noise_persist = int(fr.get("noise_persist", 5))
+        fo = fr.get("follow", {})
+        #: A sensor about to be corrected must have followed the last load change of at least
+        #: ``load_change`` [% MCR] by ``ratio`` of what its reference moved, when that was at least
+        #: ``min_change`` (relative): otherwise it is frozen with noise on top, a failure (never a CF).
+        self.follow_load_change = float(fo.get("load_change", 5.0))
+        self.follow_min_change = float(fo.get("min_change", 0.01))
+        self.follow_ratio = float(fo.get("ratio", 0.25))
+        #: Steady levels seen: [(mode, load [%], window mean readings, reference)], the newest last.
+        self._levels: list[tuple[int, float, np.ndarray, np.ndarray]] = []
         self._noise_count = np.zeros(n, int)
         #: The last hypothesis decision (for displays and tests).
         self.last_decision = None
@@ -536,6 +545,8 @@ class EngineDiagnostics:
                            f"transient ({self._steady.reason if ref_ok else 'no reference'}): judgement suspended")
             self._judging = steady
         if steady:
+            if self._cycles % 10 == 0:
+                self._remember_level(mode)
             self._judge(t, events)
 
     # ================================================================== judgement at steady state
@@ -1144,8 +1155,57 @@ class EngineDiagnostics:
             return True
         return False
 
+    def _remember_level(self, mode: int) -> None:
+        """Keep this steady level's window mean readings and reference (one entry per level)."""
+        load = float(self._steady.load)
+        entry = (mode, load, self._win.mean().copy(), np.array(self._ref, dtype=float))
+        lv = self._levels
+        if lv and lv[-1][0] == mode and abs(lv[-1][1] - load) <= self.config.load_tolerance:
+            lv[-1] = entry
+        else:
+            lv.append(entry)
+            del lv[:-8]
+
+    def _not_following(self, sensor: str) -> str | None:
+        """Why ``sensor`` did not follow the last load change (a frozen reading with noise on top), or None.
+
+        Compares the newest steady level with the latest earlier one of the same mode at least
+        ``follow_load_change`` % MCR away: a reference that moved by ``follow_min_change`` or more
+        while the reading moved less than ``follow_ratio`` of it. A gain or offset fault follows
+        (ratio ~ its gain), a frozen sensor does not (ratio ~ 0)."""
+        i = self.index.get(sensor)
+        if i is None or len(self._levels) < 2:
+            return None
+        mode, load, read, ref = self._levels[-1]
+        for m0, l0, r0, f0 in reversed(self._levels[:-1]):
+            if m0 != mode or abs(l0 - load) < self.follow_load_change:
+                continue
+            d_ref, d_read = float(ref[i] - f0[i]), float(read[i] - r0[i])
+            if not (math.isfinite(d_ref) and math.isfinite(d_read) and ref[i] != 0):
+                return None
+            if abs(d_ref) < self.follow_min_change * abs(float(ref[i])):
+                return None
+            ratio = d_read / d_ref
+            if ratio < self.follow_ratio:
+                return (f"load {l0:.0f} -> {load:.0f} %: its reference moved {d_ref / float(f0[i]) * 100:+.1f} %, "
+                        f"the reading {d_read / float(r0[i]) * 100:+.1f} %")
+            return None
+        return None
+
     def _apply(self, t: float, sensor: str, cf: float, events, note: str = "", sigma: float = math.nan) -> bool:
         ep = self._ep
+        why_frozen = self._not_following(sensor)
+        if why_frozen is not None:  # frozen with noise on top: a failure, never a correction factor
+            if sensor not in ep.excluded:
+                ep.excluded.add(sensor)
+                self.detections.append({"time": t, "signal": sensor, "classification": "sensor_failure",
+                                        "deviation": math.nan, "kind": "not_following", "value": math.nan})
+                self._emit(events, t, "EDS", "sensor_failure", sensor, "alarm",
+                           f"{self._label(sensor)}: sensor failure, the reading does not follow the engine "
+                           f"({why_frozen}): frozen? no correction; excluded from the diagnosis; "
+                           f"{self.knowledge.maintenance(sensor)}",
+                           message=True, classification="sensor_failure", failure="not_following")
+            return False
         total = self.correction_factors.get(sensor, 1.0) * cf
         if not (math.isfinite(cf) and abs(cf - 1.0) <= self.config.max_deviation
                 and abs(total - 1.0) <= self.config.max_deviation):
