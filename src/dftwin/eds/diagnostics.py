@@ -761,7 +761,8 @@ class EngineDiagnostics:
             self._mechanical(t, best, dec, events)
             return
         bg = getattr(dec, "background", None)  # a degradation fitted together with the sensor fault
-        if bg is not None and bg.theta and bg.theta[0] >= self._min_degradation(bg.targets[0]):
+        degraded = bool(bg is not None and bg.theta and bg.theta[0] >= self._min_degradation(bg.targets[0]))
+        if degraded:
             self._mechanical(t, bg, dec, events)
         sensors = [s for s in best.targets]
         # act on the most upstream sensor of the winning set first (an upstream error moves every
@@ -780,6 +781,14 @@ class EngineDiagnostics:
                     self._announce_drift(t, s, th, sg, events)
                 else:
                     self._announce_h(t, s, th, sg, dec, events)
+        if degraded:  # under a degradation no sensor gets a correction factor (its size rests on the signature)
+            for s in sensors:
+                why = (f"{self._label(s)}: off beside a degraded {bg.targets[0].replace('_', ' ')}: no correction "
+                       f"factor while the engine is degraded; check the transmitter at the maintenance")
+                if why not in ep.notices:
+                    ep.notices.add(why)
+                    self._emit(events, t, "UDS", "notice", s, "warning", why, message=True)
+            return
         effects = {e.sensor: e for e in self.knowledge.for_mode(self._mode or 1)}
         self._act_on(t, sensors[pick], best.theta[pick], best.sigma[pick], effects.get(sensors[pick]), events)
 
