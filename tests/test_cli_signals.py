@@ -78,7 +78,7 @@ def _check_record(out: Path, reason: str) -> dict:
     t = pq.read_table(out / "timeseries.parquet")
     times = t.column("time").to_numpy()
     assert times[0] == 0.0 and s["stopped_at"] - 0.2 <= times[-1] <= s["stopped_at"] + 1e-9
-    assert t.num_rows == len(times) > 500
+    assert t.num_rows == len(times) >= 500  # 10 Hz rows from 0 s to a stop at >= 50 s (the alarm)
     assert t.schema.field("engine_speed").metadata[b"unit"] == b"rpm"
     # no temporary file left
     assert sorted(p.name for p in out.iterdir()) == ["events.jsonl", "summary.json", "timeseries.parquet"]
