@@ -51,10 +51,18 @@ from ..uds.warm_start import warm_start
 
 SCHEMA = "dftwin-signatures/1"
 GENERATED_BY = "python -m dftwin.eds.build_signatures"
-#: Load grid [% MCR] per signature set. Gas mode below 25 % is outside the DoE of the DD model
-#: (paper Table 2) and the twin's gas loop does not settle there: no gas signatures below 25 %.
-LOADS = {"diesel": (10.0, 25.0, 50.0, 75.0, 100.0), "gas": (25.0, 50.0, 75.0, 100.0),
-         "gas_ewg_imposed": (25.0, 50.0, 75.0, 100.0)}
+#: Load grid [% MCR] per signature set. The EDS judges from 10 % load in both modes; in gas mode the
+#: responses change fast below the scavenge onset (22-26 %: the EWG opening of the healthy engine steps
+#: from ~40 % to 44 % there) and a boost or speed fault at 10-20 % moves the EWG 5-10x more than at 25 %,
+#: so the low-load grid is finer (2.5 % steps). Near 10 % the twin's gas loop does not settle (a limit
+#: cycle of the GVU / governor loop, 2.6 % peak to peak of brake power at 10 %, 0.1 % at 12.5 %): there
+#: the response is taken against the cycle mean (``mean_time``), as the DD reference is.
+LOADS = {"diesel": (10.0, 25.0, 50.0, 75.0, 100.0),
+         "gas": (10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 50.0, 75.0, 100.0),
+         "gas_ewg_imposed": (10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 50.0, 75.0, 100.0)}
+#: After settling, every engine runs this long more and its outputs are averaged [s]: the cycle mean of an
+#: engine on a limit cycle (a settled engine averages to its settled value).
+MEAN_TIME = 30.0
 #: Size of the stored linear signature [fraction].
 SIZE = 0.01
 #: Sizes of the secant table [fraction of the reading].
@@ -112,12 +120,36 @@ def _settle(tw: EngineTwin, gains: dict[str, np.ndarray], max_time: float, tol: 
     return np.asarray(tw.converged, bool).copy()
 
 
-def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True) -> dict:
-    """Simulate every closed-loop signature in one batch and return the file content."""
+def _cycle_mean(tw: EngineTwin, gains: dict[str, np.ndarray], duration: float) -> dict[str, np.ndarray]:
+    """Outputs of every engine averaged over ``duration`` s more with the faulty readings [output units]."""
+    steps = max(1, int(round(duration / tw.dt)))
+
+    def faulty(outputs: dict) -> dict:
+        r = dict(outputs)
+        for s, g in gains.items():
+            r[s] = np.asarray(outputs[s], float) * g
+        return r
+
+    acc = {k: np.zeros(tw.batch) for k in tw.outputs}
+    for _ in range(steps):
+        tw.step(faulty(tw.outputs))
+        for k in acc:
+            acc[k] += np.asarray(tw.outputs[k], float).reshape(-1)
+    return {k: v / steps for k, v in acc.items()}
+
+
+def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True, loads: dict | None = None,
+          mean_time: float = MEAN_TIME) -> dict:
+    """Simulate every closed-loop signature in one batch and return the file content.
+
+    ``loads`` (default :data:`LOADS`) gives the load grid per set; ``mean_time`` [s] the averaging
+    after settling (0: the last state, as before the low-load grid).
+    """
     from ..ddmodel.default import data_hash
 
+    LOADS = loads or globals()["LOADS"]
     t0 = time.perf_counter()
-    sets = ("diesel", "gas", "gas_ewg_imposed")
+    sets = tuple(st for st in ("diesel", "gas", "gas_ewg_imposed") if LOADS.get(st))
     rows: list[tuple[str, str | None, float, float]] = []   # (set, sensor or None, size, load)
     for st in sets:
         for load in LOADS[st]:
@@ -128,7 +160,7 @@ def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True) -> d
                         rows.append((st, s, z, load))
     n_single = len(rows)
     pair_rows = []
-    for st in ("diesel", "gas"):
+    for st in (x for x in ("diesel", "gas") if x in sets):
         for load in LOADS[st]:
             for za in PAIR_SIZES[0]:
                 for zb in PAIR_SIZES[1]:
@@ -139,7 +171,9 @@ def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True) -> d
     warm_start(tw)
     # 1. healthy settle of every engine; the EWG opening of each healthy engine is the imposed one
     ok1 = tw.settle(max_time=max_time, tolerance=tol)
-    ewg = np.asarray(tw.outputs["waste_gate_opening"], float).copy()
+    ones = {s: np.ones(tw.batch) for s in CONTROL_SENSORS}
+    ewg = (_cycle_mean(tw, ones, mean_time)["waste_gate_opening"] if mean_time > 0
+           else np.asarray(tw.outputs["waste_gate_opening"], float).copy())
     imposed = np.full(tw.batch, np.nan)
     for j, (st, _, _, load) in enumerate(rows[:n_single]):
         if st == "gas_ewg_imposed":
@@ -159,8 +193,13 @@ def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True) -> d
         gains[s] = g
     ok2 = _settle(tw, gains, max_time, tol)
     conv = bool(ok1 and np.all(ok2))
-    unsettled = [f"{rows[j][0]} {rows[j][1]} {rows[j][2]:+.2f} at {rows[j][3]:g} %" for j in np.flatnonzero(~ok2)]
+    unsettled = [f"{rows[j][0]} {rows[j][1]} {rows[j][2]:+.2f} at {rows[j][3]:g} %" if j < n_single else
+                 "{0} {1} {3:+.2f} + {2} {4:+.2f} at {5:g} %".format(pair_rows[j - n_single][0], *PAIR,
+                                                                   *pair_rows[j - n_single][1:])
+                 for j in np.flatnonzero(~ok2)]
     true = {k: np.asarray(v, float) for k, v in tw.outputs.items()}
+    if mean_time > 0:
+        true = _cycle_mean(tw, gains, mean_time)
     if verbose:
         print(f"{tw.batch} engines settled in {time.perf_counter() - t0:.1f} s (converged: {conv})")
         for u in unsettled:
@@ -204,7 +243,7 @@ def build(max_time: float = 400.0, tol: float = 1e-6, verbose: bool = True) -> d
         mode_out["ewg_opening"] = [round(float(ewg[base_idx[li]]), 4) for li in range(len(loads))] if st != "diesel" else None
         out["modes"][st] = mode_out
     # the pair grids: rd[i_load][i_a][i_b][param] against the healthy engine at the load
-    for st in ("diesel", "gas"):
+    for st in (x for x in ("diesel", "gas") if x in sets):
         grid = []
         for load in LOADS[st]:
             b = next(j for j, r in enumerate(rows) if r[0] == st and r[1] is None and r[3] == load)
