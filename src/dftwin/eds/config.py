@@ -102,6 +102,9 @@ class EdsConfig:
     withdraw_step_quiet: float = 0.25
     withdraw_fit_tolerance: float = 0.35
     drift_max_updates: int = 2
+    #: [steady] noise_z: the spread test allows a key's window range up to this many standard deviations
+    #: of its moving-averaged transmitter noise (0: off); folded into ``steady_scale``
+    steady_noise_z: float = 0.0
 
 
 def _num(d: Mapping, key: str, where: str, lo: float = -math.inf, hi: float = math.inf, *, positive: bool = False) -> float:
@@ -223,6 +226,14 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         if name not in keys:
             raise _fail(sw, f"scale.{name}", "not one of the steady keys", ", ".join(keys))
         scale[name] = _num({name: v}, name, f"{sw} scale", 0.0)
+    noise_z = _num(st, "noise_z", sw, 0.0, 100.0) if "noise_z" in st else 0.0
+    if noise_z > 0.0:
+        avg = _num(raw, "average_window", where, 0.0)
+        cyc = _num(raw, "cycle", where, positive=True)
+        for name, v in steady_noise_scale(raw, keys, noise_z, max(1, round(avg / cyc)),
+                                          {k: spread_over.get(k, _num(st, "spread", sw, positive=True)) for k in keys},
+                                          where).items():
+            scale[name] = max(scale.get(name, 0.0), v)
     stl = _table(st, "settling", sw)
     aew = co.get("act_when_extrapolated", False)
     if not isinstance(aew, bool):
@@ -262,7 +273,58 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         withdraw_step_quiet=_num(co, "withdraw_step_quiet", cw, 0.0, 1.0) if "withdraw_step_quiet" in co else 0.25,
         withdraw_fit_tolerance=_num(co, "withdraw_fit_tolerance", cw, 0.0, 1.0) if "withdraw_fit_tolerance" in co else 0.35,
         drift_max_updates=int(_num(co, "drift_max_updates", cw, 0.0)) if "drift_max_updates" in co else 2,
+        steady_noise_z=noise_z,
     )
+
+
+def steady_noise_scale(raw: Mapping, keys, z: float, n_average: int, spread: Mapping[str, float],
+                       where: str) -> dict[str, float]:
+    """Per steady key the scale [signal unit] below which its spread is noise (``[steady] noise_z``).
+
+    The spread test of :class:`~dftwin.eds.steady.SteadyDetector` compares ``(max - min)`` of the
+    moving-averaged key over the window with ``spread x max(|mean|, scale)``. A transmitter's noise
+    is absolute: at low load its window range alone exceeds ``spread x |mean|`` (brake power at
+    15 % gas load: 17.55 kW class noise and 48 kW governor fluctuation is 3.9 % of 1 316 kW per
+    sample, a 1 s mean still 1.2 %) and the engine is never judged steady. With
+    ``sigma = sqrt(class^2 + process^2)`` ([residuals.noise], [failure.noise.process_sigma]) the
+    1 s mean has ``sigma / sqrt(n_average)``; ``z`` of those is the range the window of a steady
+    engine reaches (white noise: the 99.99 % quantile of the range of a 10-sample moving average
+    over 30 cycles is 6.8 sigma of the mean); the scale is that range over the key's spread.
+
+    Parameters
+    ----------
+    raw : mapping
+        The merged eds.toml.
+    keys : sequence of str
+        Steady keys.
+    z : float
+        Range in standard deviations of the moving-averaged noise [-].
+    n_average : int
+        Samples of the moving average [-].
+    spread : mapping
+        Per key its spread threshold [fraction].
+    where : str
+        For messages.
+
+    Returns
+    -------
+    dict
+        ``{key: scale}`` [signal unit] for the keys with a class noise.
+    """
+    res = raw.get("residuals", {})
+    noise = res.get("noise", {}) if isinstance(res, Mapping) else {}
+    fa = raw.get("failure", {})
+    nz = fa.get("noise", {}) if isinstance(fa, Mapping) else {}
+    proc = nz.get("process_sigma", {}) if isinstance(nz, Mapping) else {}
+    out = {}
+    for k in keys:
+        if not isinstance(noise, Mapping) or k not in noise:
+            continue
+        cls = _num(noise, k, f"{where} [residuals.noise]", 0.0)
+        pr = _num(proc, k, f"{where} [failure.noise.process_sigma]", 0.0) if isinstance(proc, Mapping) and k in proc else 0.0
+        sig = math.hypot(cls, pr) / math.sqrt(max(1, int(n_average)))
+        out[k] = z * sig / float(spread[k])
+    return out
 
 
 # ====================================================================== expert_knowledge.toml
