@@ -128,3 +128,60 @@ def test_a_ramp_beyond_the_noise_is_still_a_transient():
     drift = np.zeros_like(level)
     drift[j] = 0.02 * level[j]
     assert _run(cfg, level, noise, drift) < 0.05
+
+
+# ---------------------------------------------------------------- the scavenge-onset band
+from dftwin.eds.low_load import OnsetCovariance, load_onset_covariances, onset_terms  # noqa: E402
+
+
+class _Model:
+    """A stand-in with the shipped model's onset band and stamp."""
+
+    def __init__(self, created):
+        from dftwin.ddmodel.default import load_default_model
+
+        real = load_default_model()
+        self.heldout = real.heldout
+        self.created = created
+
+
+def test_onset_covariance_belongs_to_the_shipped_model():
+    from dftwin.ddmodel.default import load_default_model
+
+    cfg = load_eds_config()
+    got = load_onset_covariances(cfg.raw, load_default_model())
+    assert set(got) == {1, 2}
+    # another model (another stamp): no onset covariance, the per-parameter band stays
+    assert load_onset_covariances(cfg.raw, _Model("another build")) == {}
+
+
+def test_onset_terms_inside_and_outside_the_band():
+    oc = OnsetCovariance(["a", "b"], [[0.6, 0.8]], [0.02], [0.001, 0.002], (16.0, 23.0))
+    names = ["x", "b", "a"]
+    ms = np.array([0.003, 0.01, 0.01])
+    out, cov = onset_terms({1: oc}, 1, 20.0, names, ms, 5e-4)
+    assert out.tolist() == [0.003, 5e-4, 5e-4]
+    assert cov[0].tolist() == [0.0, 0.0, 0.0]
+    assert cov[1, 1] == pytest.approx(0.8**2 * 0.02**2 + 0.002**2)
+    assert cov[1, 2] == pytest.approx(0.6 * 0.8 * 0.02**2)
+    same, none = onset_terms({1: oc}, 1, 24.0, names, ms, 5e-4)
+    assert none is None and same is ms
+    assert onset_terms({1: oc}, 2, 20.0, names, ms, 5e-4)[1] is None
+
+
+def test_onset_covariance_passes_the_pattern_and_not_a_single_bias():
+    """Along the measured directions a healthy error is cheap; a 2 % bias of one parameter is not."""
+    from dftwin.ddmodel.default import load_default_model
+
+    cfg = load_eds_config()
+    oc = load_onset_covariances(cfg.raw, load_default_model())[1]
+    inv = np.linalg.inv(oc.matrix)
+    t = cfg.raw["low_load"]["onset"]["diesel"]
+    v = np.asarray(t["directions"])
+    amp = np.asarray(t["amplitude_max"])
+    healthy = amp[0] * v[0] + amp[1] * v[1]  # the largest error seen along both at once
+    assert healthy @ inv @ healthy <= 2.0  # 1 sigma along each (the residual part only lowers it)
+    for i, name in enumerate(oc.names):
+        e = np.zeros(len(oc.names))
+        e[i] = 0.02
+        assert e @ inv @ e > 50.0, name  # well past any detection threshold (chi2 at 1e-4: ~15-45)

@@ -61,6 +61,7 @@ from .state import (
     judgement_target,
     judgement_trigger,
 )
+from .low_load import load_onset_covariances, onset_terms
 from .steady import SteadyDetector
 
 #: The EWG actuator the UDS can impose.
@@ -200,6 +201,8 @@ class EngineDiagnostics:
         self._steady = SteadyDetector(ks, spreads, cfg.load_tolerance, cfg.steady_keys,
                                       [cfg.steady_scale.get(key, 0.0) for key in cfg.steady_keys])
         self._rdbuf = RingBuffer(k, n, float, np.nan)  # RD over the steady window (settling test)
+        # the reference's measured error covariance in the scavenge-onset band (eds/low_load.py)
+        self._onsets = load_onset_covariances(cfg.raw, model, cfg.where)
         self._fail = SensorFailureDetector(self.names, cfg)
         #: (parameter index, actuator) of the position feedbacks (eds.toml [failure] position_feedback)
         self._position_idx = [(self.index[p], a) for p, a in
@@ -670,6 +673,8 @@ class EngineDiagnostics:
         cov_noise = np.where(same, g[:, None] * g[None, :], 0.0)
         # (b) the reference's own error here
         ms = self._model_sigma(set_key)[act]
+        ms, cov_onset = onset_terms(self._onsets, 1 if set_key == "diesel" else 2, float(self._steady.load),
+                                    [self.names[i] for i in act], ms, hc.model_sigma_floor)
         # (c) unsettled operation: change of the window RD from its first to its last third
         # from the raw readings, less what their noise alone moves the two thirds' means (3 sigma)
         short = self._settle_cycles < order.shape[0]  # [steady] settle_window (the log path)
@@ -694,6 +699,9 @@ class EngineDiagnostics:
         uns = hc.unsettled_factor * np.where(np.isfinite(drift), drift, 0.0)
         cov = cov_noise + np.diag(ms**2 + uns**2)
         cov_ref = cov_noise + np.diag((hc.kappa * ms) ** 2 + uns**2)
+        if cov_onset is not None:
+            cov = cov + cov_onset
+            cov_ref = cov_ref + hc.kappa**2 * cov_onset
         try:
             chol = np.linalg.cholesky(cov)
             chol_ref = np.linalg.cholesky(cov_ref)
