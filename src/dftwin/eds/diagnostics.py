@@ -744,7 +744,8 @@ class EngineDiagnostics:
             return None, None
         act, r, chol, ref, hyps, pairs = got
         return decide(r, chol, hyps, self.hcfg.priors, self.hcfg, reference=ref, full=full, pairs=pairs,
-                      mode=set_key, corrected=tuple(self.correction_factors)), act
+                      mode=set_key, corrected=tuple(self.correction_factors),
+                      params=tuple(self.names[i] for i in act)), act
 
     def _hypothesis_step(self, t: float, events) -> None:
         """Detection, isolation and action from the competing hypotheses (docs/eds.md)."""

@@ -164,24 +164,41 @@ def _response(sizes: np.ndarray, pw: np.ndarray, theta: float) -> np.ndarray:
     return (1.0 - w) * pw[i] + w * pw[i + 1]
 
 
-def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | None = None) -> np.ndarray:
-    """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter: eps x |pred|.
+def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | None = None,
+                    params: tuple[str, ...] | None = None) -> np.ndarray:
+    """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter.
 
-    ``eps`` is the component's measured signature error in ``mode`` (``cfg.signature_error_by``,
-    ``{"diesel": {component: eps}, "gas": {...}}``, from ``python -m dftwin.eds.measure_signature_error``;
-    a set key such as ``gas_ewg_imposed`` uses its mode's figures) for a degradation listed there,
-    else the blanket ``cfg.signature_error``.
+    ``eps x |pred|``: ``eps`` is the component's measured signature error in ``mode``
+    (``cfg.signature_error_by``, ``{"diesel": {component: eps}, "gas": {...}}``, from
+    ``python -m dftwin.eds.measure_signature_error``; a set key such as ``gas_ewg_imposed`` uses its
+    mode's figures) for a degradation listed there, else the blanket ``cfg.signature_error``.
+
+    A sensor hypothesis with measured figures (``cfg.sensor_signature_error[mode][sensor]``,
+    ``{parameter: eps_i}``, from ``python -m dftwin.eds.measure_sensor_signature_error``) gets, per
+    parameter ``i`` named in ``params`` (the active axis of ``pred``),
+    ``max(eps x |pred_i|, eps_i x max_j |pred_j|)``: off the signature grid (loads between the grid
+    loads, hot or cold Table 2 corners) the closed loop of a control sensor moves some parameters
+    (NOx, the EWG opening) by a share of the fault's largest deviation that the signature, simulated
+    at nominal conditions, predicts near zero. Only the closed-loop sets measured (``diesel``,
+    ``gas``; not ``gas_ewg_imposed``, whose boost loop is open) use them.
     """
     eps = cfg.signature_error
     if kind == "degradation" and mode:
         eps = (getattr(cfg, "signature_error_by", None) or {}).get(mode.split("_")[0], {}).get(name, eps)
-    return eps * np.abs(pred)
+    out = eps * np.abs(pred)
+    if kind == "sensor" and mode and params is not None:
+        per = (getattr(cfg, "sensor_signature_error", None) or {}).get(mode, {}).get(name)
+        if per:
+            big = float(np.max(np.abs(pred))) if pred.size else 0.0
+            floor = np.array([per.get(p, 0.0) for p in params]) * big
+            out = np.fmax(out, floor)
+    return out
 
 
 def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str, ...], np.ndarray, np.ndarray]],
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
            full: bool = True, pairs: list | None = None, mode: str | None = None,
-           corrected: tuple[str, ...] = ()) -> Decision:
+           corrected: tuple[str, ...] = (), params: tuple[str, ...] | None = None) -> Decision:
     """Fit the hypotheses to the residuals and apply the decision rule.
 
     Parameters
@@ -214,6 +231,9 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         error (the size of a loop sensor's bias rests on its signature, ~10 %): a member of a
         multiple-fault set below ``cfg.min_size`` is allowed for them, so that the factor can be
         refined instead of its remainder making every other fault unexplainable.
+    params : tuple of str, optional
+        Names of the active parameters (the axis of ``r``): selects the measured per-parameter
+        signature error of the sensor hypotheses (:func:`signature_sigma`); None: the blanket figure.
 
     Notes
     -----
@@ -280,7 +300,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         for m, th in zip(mem, ths):
             part = _response(hyps[m][3], hyps[m][4], th)
             pred = pred + part
-            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part, mode) ** 2
+            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part, mode, params) ** 2
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
@@ -423,7 +443,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             if nm in names:
                 part = _response(names[nm][3], names[nm][4], th)
                 pred = pred + part
-                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode) ** 2
+                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode, params) ** 2
     cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
@@ -587,6 +607,9 @@ class HypothesisConfig:
     noise: dict[str, float]
     model_sigma: dict[str, dict[str, float]]
     model_sigma_floor: float
+    #: per mode, control sensor and parameter: the measured sensor signature error [-] relative to the
+    #: signature's largest deviation (eds.toml [hypotheses.sensor_signature_error.<mode>.<sensor>])
+    sensor_signature_error: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
 
 
 def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
@@ -633,4 +656,7 @@ def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
         evidence_z=num(h, "evidence_z", 0.0, 100.0, "hypotheses") if "evidence_z" in h else 0.0,
         priors=priors, noise=noise, model_sigma=ms,
         model_sigma_floor=num(res, "model_sigma_floor", 0.0, 1.0, "residuals"),
+        sensor_signature_error={m: {sn: {k: num(t, k, 0.0, 1.0, f"hypotheses.sensor_signature_error.{m}.{sn}")
+                                         for k in t} for sn, t in per.items()}
+                                for m, per in h.get("sensor_signature_error", {}).items()},
     )
