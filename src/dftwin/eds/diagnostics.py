@@ -45,7 +45,7 @@ from .failures import (
     ActuatorMonitor,
     SensorFailureDetector,
 )
-from .hypotheses import EvidenceTrend, decide, load_hypothesis_config
+from .hypotheses import EvidenceTrend, decide, load_hypothesis_config, signature_validated
 from .health import HealthTracker
 from .isolation import is_mechanical
 from .lag import LagMonitor
@@ -743,9 +743,11 @@ class EngineDiagnostics:
         if got is None:
             return None, None
         act, r, chol, ref, hyps, pairs = got
+        val = getattr(self, "_sig_valid", None)  # a background degradation validated here (hypotheses.signature_validated)
+        validated = dict([val[1]]) if val is not None and val[0] == (self._steady.demand_since, set_key) else None
         return decide(r, chol, hyps, self.hcfg.priors, self.hcfg, reference=ref, full=full, pairs=pairs,
                       mode=set_key, corrected=tuple(self.correction_factors),
-                      params=tuple(self.names[i] for i in act)), act
+                      params=tuple(self.names[i] for i in act), validated=validated), act
 
     def _hypothesis_step(self, t: float, events) -> None:
         """Detection, isolation and action from the competing hypotheses (docs/eds.md)."""
@@ -779,6 +781,11 @@ class EngineDiagnostics:
         if self._det_since is None:
             self._det_since = t
         self._evidence.observe(t, dec.j_healthy)
+        v = signature_validated(dec, hc)
+        if v is not None and not self._evidence.growing(t, self._det_since):
+            # one degradation explains the settled residuals within the noise at this demand (docs/eds.md
+            # "A sensor fault beside a degradation"): a later sensor fault cannot hide in its signature error
+            self._sig_valid = ((self._steady.demand_since, mode_name), v)
         best = dec.best
         for f in (best, getattr(dec, "background", None)):  # the estimated health index (eds/health.py)
             if f is not None and f.kind == "degradation" and f.theta and dec.consistent:

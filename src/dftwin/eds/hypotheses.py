@@ -198,7 +198,8 @@ def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | Non
 def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str, ...], np.ndarray, np.ndarray]],
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
            full: bool = True, pairs: list | None = None, mode: str | None = None,
-           corrected: tuple[str, ...] = (), params: tuple[str, ...] | None = None) -> Decision:
+           corrected: tuple[str, ...] = (), params: tuple[str, ...] | None = None,
+           validated: dict[str, float] | None = None) -> Decision:
     """Fit the hypotheses to the residuals and apply the decision rule.
 
     Parameters
@@ -234,6 +235,16 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     params : tuple of str, optional
         Names of the active parameters (the axis of ``r``): selects the measured per-parameter
         signature error of the sensor hypotheses (:func:`signature_sigma`); None: the blanket figure.
+    validated : dict, optional
+        ``{component: theta_v}``: a degradation whose signature alone explained the residuals
+        within the noise (without any signature error) at this operating point, at severity
+        ``theta_v``, earlier in the episode (the caller keeps it per steady demand and mode,
+        :func:`signature_validated`). Its signature error there is known to be below the noise,
+        so the consistency test gives it, while its fitted severity stays within
+        ``cfg.validated_tolerance x theta_v`` of ``theta_v``, the measured error only on the change
+        of its prediction since, ``eps x |s(theta) - s(theta_v)|``: a sensor fault that appears beside it later can
+        no longer hide in the blanket allowance ``eps x |s(theta)|`` of a large degradation
+        (docs/eds.md "A sensor fault beside a degradation").
 
     Notes
     -----
@@ -292,6 +303,15 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         return th, sg, j
 
     order = sorted((i for i in range(len(singles)) if i not in dominated), key=lambda i: singles[i].score)
+    validated = validated or {}
+
+    def _sig(h, part: np.ndarray, th: float) -> np.ndarray:
+        """Signature error of hypothesis ``h`` at size ``th`` (``part`` its prediction)."""
+        if (h[1] == "degradation" and h[0] in validated
+                and abs(th - validated[h[0]]) <= cfg.validated_tolerance * abs(validated[h[0]])):
+            # validated here within the noise: only the change since counts (docstring, ``validated``)
+            return signature_sigma(cfg, h[0], h[1], part - _response(h[3], h[4], validated[h[0]]), mode, params)
+        return signature_sigma(cfg, h[0], h[1], part, mode, params)
 
     def consistent(mem: list[int], ths: list[float]) -> bool:
         """The set's own cost, with the signatures' error, within the chi-square quantile."""
@@ -300,7 +320,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         for m, th in zip(mem, ths):
             part = _response(hyps[m][3], hyps[m][4], th)
             pred = pred + part
-            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part, mode, params) ** 2
+            var = var + _sig(hyps[m], part, th) ** 2
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
@@ -443,7 +463,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             if nm in names:
                 part = _response(names[nm][3], names[nm][4], th)
                 pred = pred + part
-                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode, params) ** 2
+                var = var + _sig(names[nm], part, th) ** 2
     cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
@@ -456,6 +476,19 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         _split_mixed(dec, best, {h[0]: h[1] for h in hyps})
         dec.background_margin = bg_margin
     return dec
+
+
+def signature_validated(dec: Decision, cfg) -> tuple[str, float] | None:
+    """``(component, theta)`` when ``dec``'s winner is one degradation whose own cost J (no signature
+    error) is within the chi-square(n - 1) quantile at ``alpha_consistent``: its signature reproduces
+    the engine here within the noise (the ``validated`` argument of :func:`decide`); else None."""
+    b = dec.best
+    if (b is None or b.kind != "degradation" or len(b.theta) != 1 or dec.background is not None
+            or not dec.isolated):
+        return None
+    if b.cost > chi2_quantile(cfg.alpha_consistent, max(1, dec.n - 1)):
+        return None
+    return b.name, float(b.theta[0])
 
 
 def _best_background(rw: np.ndarray, members: list[int], thetas: list[float], j_set: float, singles: list[Fit],
@@ -610,6 +643,9 @@ class HypothesisConfig:
     #: per mode, control sensor and parameter: the measured sensor signature error [-] relative to the
     #: signature's largest deviation (eds.toml [hypotheses.sensor_signature_error.<mode>.<sensor>])
     sensor_signature_error: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    #: relative band of severity [-] around a validated degradation's severity in which only the change
+    #: of its prediction gets the signature error (eds.toml [hypotheses] validated_tolerance; 0: off)
+    validated_tolerance: float = 0.0
 
 
 def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
@@ -656,6 +692,7 @@ def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
         evidence_z=num(h, "evidence_z", 0.0, 100.0, "hypotheses") if "evidence_z" in h else 0.0,
         priors=priors, noise=noise, model_sigma=ms,
         model_sigma_floor=num(res, "model_sigma_floor", 0.0, 1.0, "residuals"),
+        validated_tolerance=num(h, "validated_tolerance", 0.0, 1.0, "hypotheses") if "validated_tolerance" in h else 0.0,
         sensor_signature_error={m: {sn: {k: num(t, k, 0.0, 1.0, f"hypotheses.sensor_signature_error.{m}.{sn}")
                                          for k in t} for sn, t in per.items()}
                                 for m, per in h.get("sensor_signature_error", {}).items()},
