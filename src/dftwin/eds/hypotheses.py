@@ -199,7 +199,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
            full: bool = True, pairs: list | None = None, mode: str | None = None,
            corrected: tuple[str, ...] = (), params: tuple[str, ...] | None = None,
-           validated: dict[str, float] | None = None) -> Decision:
+           validated: dict[str, tuple[float, float]] | None = None) -> Decision:
     """Fit the hypotheses to the residuals and apply the decision rule.
 
     Parameters
@@ -236,16 +236,17 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         Names of the active parameters (the axis of ``r``): selects the measured per-parameter
         signature error of the sensor hypotheses (:func:`signature_sigma`); None: the blanket figure.
     validated : dict, optional
-        ``{component: theta_v}``: a degradation whose signature alone explained the residuals
-        within the noise (without any signature error) at this operating point, at severity
-        ``theta_v``, earlier in the episode (the caller keeps it per steady demand and mode,
-        :func:`signature_validated`). Its signature error there is known to be below the noise,
-        so the consistency test gives it, while its fitted severity stays within
-        ``cfg.validated_tolerance x theta_v`` of ``theta_v``, the measured error only on the change
-        of its prediction since, ``eps x |s(theta) - s(theta_v)|``: a sensor fault that appears beside it later can
-        no longer hide in the blanket allowance ``eps x |s(theta)|`` of a large degradation
-        (docs/eds.md "A sensor fault beside a degradation").
-
+        ``{component: (theta_v, J_v)}``: a degradation whose signature alone explained the residuals
+        within the noise (its own cost ``J_v``, without any signature error, below the chi-square
+        quantile) at this operating point, at severity ``theta_v``, earlier in the episode (the caller
+        keeps it per steady demand and mode, :func:`signature_validated`). Its signature's mismatch
+        here is then known; while its fitted severity stays within ``cfg.validated_tolerance x
+        theta_v``, the search for sensor faults beside it (the set search, not the final consistency
+        of the winner) gives it the signature error only on the change of its prediction,
+        ``eps x |s(theta) - s(theta_v)|``, and bounds its cost by the validated mismatch plus the
+        noise (``consistent``): a sensor fault appearing later can no longer hide in the blanket
+        allowance ``eps x |s(theta)|`` of a large degradation (docs/eds.md "A sensor fault beside a
+        degradation").
     Notes
     -----
     Several simultaneous sensor faults (up to ``cfg.max_faults``) are searched
@@ -304,30 +305,45 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
 
     order = sorted((i for i in range(len(singles)) if i not in dominated), key=lambda i: singles[i].score)
     validated = validated or {}
+    q_noise = chi2_quantile(cfg.alpha_consistent, n)
+
+    def _valid(h, th: float) -> bool:
+        """``h`` is a degradation validated here and ``th`` within the tolerance band of its size."""
+        if h[1] != "degradation" or h[0] not in validated:
+            return False
+        tv = validated[h[0]][0]
+        return abs(th - tv) <= cfg.validated_tolerance * abs(tv)
 
     def _sig(h, part: np.ndarray, th: float) -> np.ndarray:
-        """Signature error of hypothesis ``h`` at size ``th`` (``part`` its prediction)."""
-        if (h[1] == "degradation" and h[0] in validated
-                and abs(th - validated[h[0]]) <= cfg.validated_tolerance * abs(validated[h[0]])):
+        """Signature error of hypothesis ``h`` at size ``th`` (``part`` its prediction) in the set search."""
+        if _valid(h, th):
             # validated here within the noise: only the change since counts (docstring, ``validated``)
-            return signature_sigma(cfg, h[0], h[1], part - _response(h[3], h[4], validated[h[0]]), mode, params)
+            return signature_sigma(cfg, h[0], h[1], part - _response(h[3], h[4], validated[h[0]][0]), mode, params)
         return signature_sigma(cfg, h[0], h[1], part, mode, params)
 
     def consistent(mem: list[int], ths: list[float]) -> bool:
-        """The set's own cost, with the signatures' error, within the chi-square quantile."""
+        """The set's own cost, with the signatures' error, within the chi-square quantile.
+
+        With a validated degradation in the set the bound is its mismatch's: the whitened mismatch
+        ``m`` of its signature here is fixed, ``sqrt(J_v) = |m + e_v|`` when validated, so
+        ``sqrt(J) = |m + e| <= sqrt(J_v) + |e_v| + |e|``, each noise norm below ``sqrt(q)``, the
+        chi-square(n) quantile at ``alpha_consistent`` (the triangle inequality)."""
         pred = np.zeros(n)
         var = np.zeros(n)
+        thr = chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
         for m, th in zip(mem, ths):
             part = _response(hyps[m][3], hyps[m][4], th)
             pred = pred + part
             var = var + _sig(hyps[m], part, th) ** 2
+            if _valid(hyps[m], th):
+                thr = max(thr, (math.sqrt(max(validated[hyps[m][0]][1], 0.0)) + 2.0 * math.sqrt(q_noise)) ** 2)
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
             j_aug = float(res @ np.linalg.solve(cov, res))
         except np.linalg.LinAlgError:
             return False
-        return j_aug <= chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
+        return j_aug <= thr
 
     # sensor faults on top of the first explanation: sensors on a sensor, or sensors on ONE degradation
     # (a sensor fault while the engine degrades; the degradation and the sensor sizes fitted together)
@@ -463,7 +479,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             if nm in names:
                 part = _response(names[nm][3], names[nm][4], th)
                 pred = pred + part
-                var = var + _sig(names[nm], part, th) ** 2
+                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode, params) ** 2
     cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
@@ -478,8 +494,8 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     return dec
 
 
-def signature_validated(dec: Decision, cfg) -> tuple[str, float] | None:
-    """``(component, theta)`` when ``dec``'s winner is one degradation whose own cost J (no signature
+def signature_validated(dec: Decision, cfg) -> tuple[str, tuple[float, float]] | None:
+    """``(component, (theta, J))`` when ``dec``'s winner is one degradation whose own cost J (no signature
     error) is within the chi-square(n - 1) quantile at ``alpha_consistent``: its signature reproduces
     the engine here within the noise (the ``validated`` argument of :func:`decide`); else None."""
     b = dec.best
@@ -488,7 +504,7 @@ def signature_validated(dec: Decision, cfg) -> tuple[str, float] | None:
         return None
     if b.cost > chi2_quantile(cfg.alpha_consistent, max(1, dec.n - 1)):
         return None
-    return b.name, float(b.theta[0])
+    return b.name, (float(b.theta[0]), float(b.cost))
 
 
 def _best_background(rw: np.ndarray, members: list[int], thetas: list[float], j_set: float, singles: list[Fit],
