@@ -61,7 +61,7 @@ def _deg(hyps, theta):
 # ---------------------------------------------------------------- a sensor beside a validated degradation
 def test_a_sensor_fault_beside_a_large_validated_degradation_is_isolated():
     """The exhaust-valve case: a large degradation fits the settled residuals within the noise; then a
-    sensor reading goes 6 % high. With the blanket signature error the degradation alone still passes
+    sensor reading goes 8 % high. With the blanket signature error the degradation alone still passes
     (the fault hides in eps x its large prediction); validated, the sensor is fitted beside it."""
     cfg = _cfg()
     n = 6
@@ -74,12 +74,12 @@ def test_a_sensor_fault_beside_a_large_validated_degradation_is_isolated():
     v = signature_validated(dec0, cfg)
     assert v is not None and v[0] == "comp" and v[1][0] == pytest.approx(theta, rel=0.02)
     after = _deg(hyps, theta) + rng.normal(size=n) * 0.002
-    after[2] += 0.06  # sensor 2 reads 6 % high (the degradation moves that parameter by -18 %)
+    after[2] += 0.08  # sensor 2 reads 8 % high (the degradation moves that parameter by -18 %)
     blind = decide(after, chol, hyps, cfg.priors, cfg)
     assert blind.background is None and blind.best.kind == "degradation"  # the old rule: absorbed
     dec = decide(after, chol, hyps, cfg.priors, cfg, validated=dict([v]))
     assert dec.isolated and dec.best.targets == ("s2",)
-    assert dec.best.theta[0] == pytest.approx(0.06, abs=0.006)  # the shared parameter: ~2 sigma
+    assert dec.best.theta[0] == pytest.approx(0.08, abs=0.006)  # the shared parameter: ~2 sigma
     assert dec.background is not None and dec.background.targets == ("comp",)
 
 
@@ -120,16 +120,16 @@ def test_a_validated_degradation_alone_never_gets_a_sensor_beside_it(theta, drif
     assert not (dec.isolated and dec.best.kind in ("sensor", "sensors"))
 
 
-def test_signature_validated_needs_a_degradation_alone_within_the_noise():
+def test_signature_validated_needs_a_degradation_alone_isolated():
     cfg = _cfg()
     n = 6
     chol = np.eye(n) * 0.002
     hyps = _hyps(n)
-    r = _deg(hyps, 0.5)
-    r = r * (1.0 + np.array([0.1, 0.0, -0.1, 0.0, 0.1, 0.0]))  # 10 % off its shape: J far above chi2(n - 1)
+    r = _deg(hyps, 0.5) * (1.0 + np.array([0.05, 0.0, -0.05, 0.0, 0.05, 0.0]))  # off its shape, within eps
     dec = decide(r, chol, hyps, cfg.priors, cfg)
-    assert dec.best.kind == "degradation" and dec.best.cost > chi2_quantile(cfg.alpha_consistent, n - 1)
-    assert signature_validated(dec, cfg) is None
+    v = signature_validated(dec, cfg)
+    assert v is not None and v[1][1] == pytest.approx(dec.best.cost)  # the mismatch measured by J
+    assert v[1][1] > chi2_quantile(cfg.alpha_consistent, n - 1)
     r = np.zeros(n)
     r[3] = 0.03
     assert signature_validated(decide(r, chol, hyps, cfg.priors, cfg), cfg) is None  # a sensor winner

@@ -783,8 +783,9 @@ class EngineDiagnostics:
         self._evidence.observe(t, dec.j_healthy)
         v = signature_validated(dec, hc)
         if v is not None and not self._evidence.growing(t, self._det_since):
-            # one degradation explains the settled residuals within the noise at this demand (docs/eds.md
-            # "A sensor fault beside a degradation"): a later sensor fault cannot hide in its signature error
+            # one degradation alone explains the settled residuals at this demand: its signature's mismatch
+            # here is measured (docs/eds.md "A sensor fault beside a degradation"), a later sensor fault
+            # cannot hide in its signature error
             self._sig_valid = ((self._steady.demand_since, mode_name), v)
         best = dec.best
         for f in (best, getattr(dec, "background", None)):  # the estimated health index (eds/health.py)

@@ -236,14 +236,14 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         Names of the active parameters (the axis of ``r``): selects the measured per-parameter
         signature error of the sensor hypotheses (:func:`signature_sigma`); None: the blanket figure.
     validated : dict, optional
-        ``{component: (theta_v, J_v)}``: a degradation whose signature alone explained the residuals
-        within the noise (its own cost ``J_v``, without any signature error, below the chi-square
-        quantile) at this operating point, at severity ``theta_v``, earlier in the episode (the caller
-        keeps it per steady demand and mode, :func:`signature_validated`). Its signature's mismatch
-        here is then known; while its fitted severity stays within ``cfg.validated_tolerance x
-        theta_v``, the search for sensor faults beside it (the set search, not the final consistency
-        of the winner) gives it the signature error only on the change of its prediction,
-        ``eps x |s(theta) - s(theta_v)|``, and bounds its cost by the validated mismatch plus the
+        ``{component: (theta_v, J_v)}``: a degradation that alone explained the settled residuals
+        (isolated, within its signature error) at this operating point, at severity ``theta_v``
+        with its own cost ``J_v`` (no signature error), earlier in the episode (the caller keeps it
+        per steady demand and mode, :func:`signature_validated`). Its signature's mismatch here is
+        then measured; while its fitted severity stays within ``cfg.validated_tolerance x theta_v``,
+        the search for sensor faults beside it (the set search, not the final consistency of the
+        winner) gives it the signature error only on the change of its prediction,
+        ``eps x |s(theta) - s(theta_v)|``, and bounds its cost by the measured mismatch plus the
         noise (``consistent``): a sensor fault appearing later can no longer hide in the blanket
         allowance ``eps x |s(theta)|`` of a large degradation (docs/eds.md "A sensor fault beside a
         degradation").
@@ -325,9 +325,10 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         """The set's own cost, with the signatures' error, within the chi-square quantile.
 
         With a validated degradation in the set the bound is its mismatch's: the whitened mismatch
-        ``m`` of its signature here is fixed, ``sqrt(J_v) = |m + e_v|`` when validated, so
-        ``sqrt(J) = |m + e| <= sqrt(J_v) + |e_v| + |e|``, each noise norm below ``sqrt(q)``, the
-        chi-square(n) quantile at ``alpha_consistent`` (the triangle inequality)."""
+        ``m`` of its signature here is fixed up to the severity's change (at most the tolerance
+        ``tol``), ``sqrt(J_v) = |m_v + e_v|`` when validated, so by the triangle inequality
+        ``sqrt(J) = |m + e| <= (1 + tol) (sqrt(J_v) + |e_v|) + |e|``, each noise norm below
+        ``sqrt(q)``, the chi-square(n) quantile at ``alpha_consistent``."""
         pred = np.zeros(n)
         var = np.zeros(n)
         thr = chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
@@ -336,7 +337,9 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             pred = pred + part
             var = var + _sig(hyps[m], part, th) ** 2
             if _valid(hyps[m], th):
-                thr = max(thr, (math.sqrt(max(validated[hyps[m][0]][1], 0.0)) + 2.0 * math.sqrt(q_noise)) ** 2)
+                sq = math.sqrt(q_noise)
+                jv = math.sqrt(max(validated[hyps[m][0]][1], 0.0))
+                thr = max(thr, ((1.0 + cfg.validated_tolerance) * (jv + sq) + sq) ** 2)
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
@@ -495,14 +498,13 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
 
 
 def signature_validated(dec: Decision, cfg) -> tuple[str, tuple[float, float]] | None:
-    """``(component, (theta, J))`` when ``dec``'s winner is one degradation whose own cost J (no signature
-    error) is within the chi-square(n - 1) quantile at ``alpha_consistent``: its signature reproduces
-    the engine here within the noise (the ``validated`` argument of :func:`decide`); else None."""
+    """``(component, (theta, J))`` when ``dec``'s winner is one degradation alone, isolated (consistent
+    within its signature error): the ``validated`` argument of :func:`decide`, its own cost ``J``
+    (no signature error) the measure of its signature's mismatch here; else None. The caller takes
+    it only on settled evidence (not during a ramp) and keeps it per steady demand and mode."""
     b = dec.best
     if (b is None or b.kind != "degradation" or len(b.theta) != 1 or dec.background is not None
             or not dec.isolated):
-        return None
-    if b.cost > chi2_quantile(cfg.alpha_consistent, max(1, dec.n - 1)):
         return None
     return b.name, (float(b.theta[0]), float(b.cost))
 
