@@ -29,6 +29,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--plateau", type=float, default=300.0)
+    ap.add_argument("--plateau-max", type=float, default=None,
+                    help="draw each plateau's length uniformly in [--plateau, --plateau-max] s (default: all --plateau)")
     ap.add_argument("--mode", default="gas", choices=["gas", "diesel", "mixed"],
                     help="mixed: the first half of the hours in gas mode, then a fuel changeover to diesel (one log)")
     ap.add_argument("--restarts", type=int, default=4)
@@ -54,14 +56,19 @@ def main(argv=None) -> int:
     dur = a.hours * 3600.0 / len(modes)
 
     def scenario(mode: str, seed: int) -> Scenario:
-        n = int(dur // a.plateau)
+        pmax = a.plateau if a.plateau_max is None else max(a.plateau, a.plateau_max)
+        lengths = []
+        while sum(lengths) + a.plateau <= dur + 1e-9:
+            lengths.append(float(np.round(rng.uniform(a.plateau, pmax))) if pmax > a.plateau else a.plateau)
+        n = len(lengths)
+        starts = np.concatenate(([0.0], np.cumsum(lengths)[:-1]))
         loads = np.round(rng.uniform(30.0, 100.0, n), 1)
         if a.order == "zigzag":
             srt = np.sort(loads)
             loads = np.concatenate([srt[0::2], srt[1::2][::-1]])
         return Scenario(name=f"healthy-varied-{mode}", duration=dur, operating_point=OperatingPoint(mode, float(loads[0])),
                         uds_enabled=False, faults=tuple(FaultSpec(s, "noise", v, 0.0) for s, v in noise.items()),
-                        load_steps=tuple(LoadStep(a.plateau * i, float(ld)) for i, ld in enumerate(loads) if i),
+                        load_steps=tuple(LoadStep(float(starts[i]), float(ld)) for i, ld in enumerate(loads) if i),
                         seed=seed)
 
     scenarios = [scenario(m, a.seed + i) for i, m in enumerate(modes)]

@@ -137,3 +137,41 @@ def test_a_reference_that_did_not_learn_a_parameter_is_refused(trained, tmp_path
     with pytest.raises(DataFileError, match="did not learn gas:brake_power.*nothing written"):
         train_from_log(d / "run" / "log.csv", d / "run" / "tags.toml", tmp_path / "m", restarts=1, progress=False)
     assert not (tmp_path / "m" / "model.json").exists()
+
+
+def test_network_sized_to_the_rows():
+    """(10, 7) has 165 weights: a mode with 184 windows (166 fitted) gets a smaller network."""
+    from dftwin.ddmodel.model import INPUTS
+    from dftwin.ddmodel.network import n_weights
+    from dftwin.logs.train_from_log import network_for_rows
+
+    assert network_for_rows(5000) == (10, 7)
+    for rows in (20, 60, 184, 400):
+        h = network_for_rows(rows)
+        q = rows - round(0.1 * rows)
+        assert n_weights(len(INPUTS), h) <= 0.5 * q or h == (3,)
+    assert network_for_rows(184) != (10, 7)
+
+
+def test_a_mode_with_as_many_windows_as_weights_is_fitted():
+    """The 6 h mixed log's failure: 184 diesel windows, brake power linear in load, fitted as a constant by
+    the (10, 7) network (Bayesian regularisation's start beta = (q - N) / 2 E_D near 0). With the network
+    sized to the rows every seed fits it."""
+    import pandas as pd
+
+    from dftwin.ddmodel import train_ddmodel
+    from dftwin.logs.train_from_log import failed_fits, network_for_rows
+
+    rng = np.random.default_rng(3)
+    plateau = np.repeat(np.arange(34), 6)[:184]
+    loads = rng.uniform(30.0, 97.5, 34)[plateau]
+    y = 87.75 * loads * (1.0 + 0.001 * rng.standard_normal(loads.size))
+    frame = pd.DataFrame({"load": loads, "mode": 1.0, "ambient_temperature": 298.15,
+                          "air_cooler_coolant_temperature": 298.15, "gvu_gas_pressure": 5.92,
+                          "diesel_lhv": 42.6, "gas_lhv": 50.0, "brake_power": y, "plateau": plateau})
+    for seed in (0, 1):
+        model = train_ddmodel(frame, outputs=["brake_power"], restarts=2, seed=seed, progress=False,
+                              hidden=network_for_rows(len(frame)))
+        assert not failed_fits(model, frame, ["brake_power"])
+        pred = model.predict(frame)["brake_power"].to_numpy()
+        assert np.max(np.abs(pred / y - 1.0)) < 0.01

@@ -135,6 +135,36 @@ def steady_windows(aligned: AlignedLog, tagmap: TagMap, *, window: float, settle
     return pd.DataFrame(rows)
 
 
+def network_for_rows(rows: int) -> tuple[int, ...]:
+    """The largest hidden layers of ``data/logs.toml [train] hidden_candidates`` a mode's training rows support.
+
+    Bayesian regularisation (:mod:`dftwin.ddmodel.trainbr`) starts from the noise estimate
+    ``beta = (q - N) / (2 E_D)``, ``q`` the fitted rows, ``N`` the weights: with ``q`` close to ``N`` it starts
+    believing every row is noise and shrinks the weights to a constant. A network is therefore used only
+    when its ``N`` is at most ``max_weights_per_row`` x ``q`` (``q`` after the trainer's validation share).
+
+    Parameters
+    ----------
+    rows : int
+        Training windows of the mode with the fewest.
+
+    Returns
+    -------
+    tuple of int
+        Hidden layer sizes (the last candidate when none fits).
+    """
+    from ..ddmodel.model import INPUTS
+    from ..ddmodel.network import n_weights
+
+    st = log_settings()["train"]
+    q = rows - int(round(float(st["val_fraction"]) * rows))
+    cands = [tuple(int(h) for h in c) for c in st["hidden_candidates"]]
+    for c in cands:
+        if n_weights(len(INPUTS), c) <= float(st["max_weights_per_row"]) * q:
+            return c
+    return cands[-1]
+
+
 def _holdout(windows: pd.DataFrame, fraction: float, seed: int, min_windows: int = 1) -> tuple[np.ndarray, str]:
     """Boolean mask of held-out windows: whole interior plateaus per mode when there are >= 5, else windows.
 
@@ -223,10 +253,12 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
     outputs = [c for c in MONITORED if c in win.columns]
     t0 = time.perf_counter()
     log_outputs = [o for o in st.get("log_outputs", []) if o in outputs and (win[o] > 0).all()]
+    hidden = network_for_rows(int(train.groupby("mode").size().min()))
     refits = []
     for attempt in range(1 + int(st.get("refit_attempts", 0))):
         model = train_ddmodel(train.reset_index(drop=True), outputs=outputs, restarts=restarts, seed=seed + attempt,
-                              progress=bool(progress), max_iter=max_iter, where=str(log), log_outputs=log_outputs)
+                              progress=bool(progress), max_iter=max_iter, where=str(log), log_outputs=log_outputs,
+                              hidden=hidden, val_fraction=float(st["val_fraction"]))
         bad = failed_fits(model, train, outputs)
         if not bad:
             break
@@ -235,7 +267,7 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
     model.training.update({"trained_from_log": True, "log": str(log), "tagmap": m.where,
                            "steady_window_s": window, "settle_s": settle, "spread": spread, "log_outputs": log_outputs,
                            "windows": int(len(win)), "heldout_windows": int(mask.sum()), "train_wall_time_s": wall,
-                           "refits": refits})
+                           "refits": refits, "hidden": list(hidden)})
     margins = st["condition_margin"]
     modes = {}
     for md, g in train.groupby("mode"):
