@@ -181,7 +181,8 @@ def eds_overrides(aligned: AlignedLog, tagmap: TagMap, not_logged: list[str]) ->
         "average_window": dt if avg else max(cfg.average_window, st["min_average_samples_inst"] * dt),
         "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"],
                    "spread_window": win if avg else min(win, max(cfg.steady_window, st["spread_window_samples_inst"] * dt)),
-                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt))},
+                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt)),
+                   "unsettled_window": win},
         "load_exponent": tagmap.load_exponent,
     }
     notes = {}
@@ -290,7 +291,8 @@ def diagnose_log(log: str | Path, tags: str | Path | TagMap, out_dir: str | Path
     with tempfile.TemporaryDirectory() as td:
         over["expert_knowledge"] = str(_offline_knowledge(Path(td)))
         eds = EngineDiagnostics(ref_model, over)
-    res = _run(eds, ref_model, aligned, m, not_logged, progress)
+    flat = raw if notes.get("frozen_noise_test") is False else None
+    res = _run(eds, ref_model, aligned, m, not_logged, progress, flat_raw=flat)
     if "frozen_window_s" in notes:
         res["frozen"] = frozen_findings(raw, aligned, m, res, eds, notes["frozen_window_s"],
                                         noise_test=notes.get("frozen_noise_test", True))
@@ -327,8 +329,29 @@ def _conditions_row(aligned: AlignedLog, m: TagMap, i: int) -> dict:
     return c
 
 
-def _run(eds, ref_model, aligned: AlignedLog, m: TagMap, not_logged, progress) -> dict:
-    """The EDS over every grid point; gaps (a channel without a fresh sample) are not judged."""
+def flat_over(raw, signal: str, t_end: float, span: float, t0: float) -> bool:
+    """True when ``signal``'s raw samples of the ``span`` s up to ``t_end`` [s from the log start] are all equal.
+
+    On averages (or sparse samples) the frozen test has no noise to go by: a transmitter stuck at its last value
+    and a biased live one both read off the reference by a constant. Exactly equal samples over the window a
+    factor is taken from cannot be told from a frozen reading, so no factor is proposed from them
+    (``data/logs.toml [eds] flat_min_samples``: at least that many samples; a live transmitter's averages move
+    by its noise / sqrt(samples per period), above the logger's resolution).
+    """
+    cs = raw.channels.get(signal)
+    if cs is None:
+        return False
+    t = cs.time - t0
+    v = cs.value[(t >= t_end - span - 1e-6) & (t <= t_end + 1e-6)]
+    v = v[np.isfinite(v)]
+    return v.size >= int(log_settings()["eds"]["flat_min_samples"]) and bool(np.all(v == v[0]))
+
+
+def _run(eds, ref_model, aligned: AlignedLog, m: TagMap, not_logged, progress, *, flat_raw=None) -> dict:
+    """The EDS over every grid point; gaps (a channel without a fresh sample) are not judged.
+
+    ``flat_raw``: the raw log, when a factor on a sensor whose samples over the judgement window are all equal
+    is to be withheld (averaged or sparse logs: :func:`flat_over`)."""
     import sys
 
     from tqdm.auto import tqdm
@@ -401,6 +424,17 @@ def _run(eds, ref_model, aligned: AlignedLog, m: TagMap, not_logged, progress) -
                 s = ev["signal"]
                 eff = eds.knowledge.effects.get((s, int(round(cond.get("mode", 1)))))
                 prop = _proposal(eds, ref_model, s, ev, cond, list(recent), aligned)
+                if flat_raw is not None and flat_over(flat_raw, s, float(t[i]), eds.config.steady_window, aligned.t0):
+                    # no variation at all over the window: possibly frozen; a finding without a factor
+                    eds.correction_factors.pop(s, None)
+                    prop["flat"] = True
+                    prop["virtual"] = False
+                    proposals.append(prop)
+                    ev["kind"] = "flat_reading"
+                    ev["message"] = (f"{s}: every sample of the {eds.config.steady_window:g} s window equal: possibly "
+                                     "frozen (averaged data cannot show it); no correction factor proposed")
+                    events.append(ev)
+                    continue
                 if eff is not None and eff.controller == "none":
                     # a sensor that feeds no controller: the engine does not react to its reading, so the
                     # proposed factor is applied to the logged reading from here on, exactly as online
@@ -628,9 +662,20 @@ def _findings(res: dict, eds, aligned: AlignedLog) -> list[dict]:
             order.append(key)
         f["last_time"] = float(d["time"])
         f["detections"] += 1
+    flat = set()
     for p in res["proposals"]:
         if frozen_at(p["signal"], p["time"]):
             withheld.append(p)
+            continue
+        if p.get("flat"):
+            key = (p["signal"], "sensor_abnormality")
+            f = found.setdefault(key, {"signal": p["signal"], "classification": "sensor_abnormality",
+                                       "first_time": p["time"], "last_time": p["time"], "detections": 0})
+            if key not in order:
+                order.append(key)
+            f["kind"] = "flat"
+            f["flat_windows"] = f.get("flat_windows", 0) + 1
+            flat.add(p["signal"])
             continue
         key = (p["signal"], "sensor_abnormality")
         f = found.setdefault(key, {"signal": p["signal"], "classification": "sensor_abnormality",
@@ -682,9 +727,15 @@ def _findings(res: dict, eds, aligned: AlignedLog) -> list[dict]:
         else:
             e = f.get("estimated_error")
             how = f" by about {e * 100:+.1f} %" if isinstance(e, float) and math.isfinite(e) else ""
-            f["verdict"] = (f"{lab} suspected{how} from {_utc(aligned, f['first_time'])}; no correction factor could "
-                            "be established from the log (it needs an on-engine check or a settled key parameter): "
-                            f"{eds.knowledge.maintenance(sig)}")
+            if sig in flat:
+                f["verdict"] = (f"{lab} suspected{how} from {_utc(aligned, f['first_time'])}: its readings did not "
+                                "change at all over the judgement window (flat: possibly frozen; averaged data cannot "
+                                "tell a stuck transmitter from a biased one), so no correction factor is proposed: "
+                                f"{eds.knowledge.maintenance(sig)}")
+            else:
+                f["verdict"] = (f"{lab} suspected{how} from {_utc(aligned, f['first_time'])}; no correction factor "
+                                "could be established from the log (it needs an on-engine check or a settled key "
+                                f"parameter): {eds.knowledge.maintenance(sig)}")
         f["onset_time"] = _onset(res, aligned, f)
         f["onset_utc"] = _utc(aligned, f["onset_time"])
         f["verdict"] = f["verdict"].replace(f"from {_utc(aligned, f['first_time'])}", f"since {f['onset_utc']}")
