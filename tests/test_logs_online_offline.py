@@ -33,6 +33,11 @@ CASES = {
     "cat-drift-diesel": ("diesel", 45.0, FaultSpec("charge_air_temperature", "drift", 0.08, 20.0)),
     "tc-speed-stuck-gas": ("gas", 80.0, FaultSpec("turbocharger_speed", "stuck", None, 30.0)),
     "flow-gain-gas": ("gas", 55.0, FaultSpec("charge_air_mass_flow", "gain", 1.05, 20.0)),
+    # a speed offset: the governor's response and the slow loops settle for tens of seconds after the onset (the
+    # family of bench_logs seed 11 C11-0025, -3.7 % at 50 % gas and hot conditions, whose first offline factor was
+    # 1.4 % off online's while the window's unsettled term looked at its last 3 s only; at these conditions both
+    # versions agree, the case itself is re-measured in docs/logs.md)
+    "speed-offset-gas": ("gas", 50.0, FaultSpec("engine_speed", "offset", -19.0, 26.7)),
     # beyond the ECS's 10 % discrepancy from the independent pickups: online a control sensor failure (the ECS
     # runs on the vote, the engine stays healthy); offline the logged backup pickup and generator speed show it
     "speed-gain-beyond-discrepancy-gas": ("gas", 62.0, FaultSpec("engine_speed", "gain", 0.87, 24.0)),
