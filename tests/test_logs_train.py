@@ -139,28 +139,14 @@ def test_a_reference_that_did_not_learn_a_parameter_is_refused(trained, tmp_path
     assert not (tmp_path / "m" / "model.json").exists()
 
 
-def test_network_sized_to_the_rows():
-    """(10, 7) has 165 weights: a mode with 184 windows (166 fitted) gets a smaller network."""
-    from dftwin.ddmodel.model import INPUTS
-    from dftwin.ddmodel.network import n_weights
-    from dftwin.logs.train_from_log import network_for_rows
-
-    assert network_for_rows(5000) == (10, 7)
-    for rows in (20, 60, 184, 400):
-        h = network_for_rows(rows)
-        q = rows - round(0.1 * rows)
-        assert n_weights(len(INPUTS), h) <= 0.5 * q or h == (3,)
-    assert network_for_rows(184) != (10, 7)
-
-
 def test_a_mode_with_as_many_windows_as_weights_is_fitted():
     """The 6 h mixed log's failure: 184 diesel windows, brake power linear in load, fitted as a constant by
-    the (10, 7) network (Bayesian regularisation's start beta = (q - N) / 2 E_D near 0). With the network
-    sized to the rows every seed fits it."""
+    the (10, 7) network with seed 0 (Bayesian regularisation's start beta = (q - N) / 2 E_D near 0 for q = 166,
+    N = 165). The reference chooses among the sizes on its validation rows and discards failed fits."""
     import pandas as pd
 
     from dftwin.ddmodel import train_ddmodel
-    from dftwin.logs.train_from_log import failed_fits, network_for_rows
+    from dftwin.logs.train_from_log import failed_fits, fit_reference
 
     rng = np.random.default_rng(3)
     plateau = np.repeat(np.arange(34), 6)[:184]
@@ -169,9 +155,11 @@ def test_a_mode_with_as_many_windows_as_weights_is_fitted():
     frame = pd.DataFrame({"load": loads, "mode": 1.0, "ambient_temperature": 298.15,
                           "air_cooler_coolant_temperature": 298.15, "gvu_gas_pressure": 5.92,
                           "diesel_lhv": 42.6, "gas_lhv": 50.0, "brake_power": y, "plateau": plateau})
-    for seed in (0, 1):
-        model = train_ddmodel(frame, outputs=["brake_power"], restarts=2, seed=seed, progress=False,
-                              hidden=network_for_rows(len(frame)))
-        assert not failed_fits(model, frame, ["brake_power"])
-        pred = model.predict(frame)["brake_power"].to_numpy()
-        assert np.max(np.abs(pred / y - 1.0)) < 0.01
+    # the failure is real: the paper's network alone, seed 0
+    alone = train_ddmodel(frame, outputs=["brake_power"], restarts=2, seed=0, progress=False, hidden=(10, 7))
+    assert failed_fits(alone, frame, ["brake_power"])
+    model, info = fit_reference(frame, ["brake_power"], restarts=2, seed=0, max_iter=300, where="synthetic")
+    assert not info["bad"] and not failed_fits(model, frame, ["brake_power"])
+    assert any(t["failed"] and t["hidden"] == [10, 7] for t in info["tried"])
+    pred = model.predict(frame)["brake_power"].to_numpy()
+    assert np.max(np.abs(pred / y - 1.0)) < 0.01

@@ -135,34 +135,58 @@ def steady_windows(aligned: AlignedLog, tagmap: TagMap, *, window: float, settle
     return pd.DataFrame(rows)
 
 
-def network_for_rows(rows: int) -> tuple[int, ...]:
-    """The largest hidden layers of ``data/logs.toml [train] hidden_candidates`` a mode's training rows support.
+def validation_error(model) -> float:
+    """Mean over the model's fitted networks of their validation rows' mean absolute error [%].
 
-    Bayesian regularisation (:mod:`dftwin.ddmodel.trainbr`) starts from the noise estimate
-    ``beta = (q - N) / (2 E_D)``, ``q`` the fitted rows, ``N`` the weights: with ``q`` close to ``N`` it starts
-    believing every row is noise and shrinks the weights to a constant. A network is therefore used only
-    when its ``N`` is at most ``max_weights_per_row`` x ``q`` (``q`` after the trainer's validation share).
+    The validation rows are the trainer's own share of the training windows (``val_fraction``), never the
+    held-out plateaus: choosing the network size on them does not look at the figure the log is judged by.
+    """
+    e = [float(n.metrics["val_mean_abs_pct_error"]) for n in getattr(model, "_nets", {}).values()
+         if n.active and "val_mean_abs_pct_error" in n.metrics]
+    return float(np.mean(e)) if e else math.inf
 
-    Parameters
-    ----------
-    rows : int
-        Training windows of the mode with the fewest.
+
+def fit_reference(train: pd.DataFrame, outputs, *, restarts: int, seed: int, max_iter: int, where: str,
+                  log_outputs=(), progress: bool = False):
+    """Fit the reference, choosing the network size on the trainer's validation rows.
+
+    Every size of ``data/logs.toml [train] hidden_candidates`` is fitted; a fit with a failed network
+    (:func:`failed_fits`: an output the network does not explain) is discarded, and among the others the one
+    with the lowest :func:`validation_error` is kept. Bayesian regularisation (:mod:`dftwin.ddmodel.trainbr`)
+    starts from the noise estimate ``beta = (q - N) / (2 E_D)``, ``q`` the fitted rows and ``N`` the weights:
+    with ``q`` just above ``N`` it starts believing every row is noise and shrinks the weights to a constant,
+    so the paper's (10, 7) fails on some logs and a smaller network on others (measured: a 6 h mixed log,
+    diesel q = 166 for N = 165: every seed collapsed 4-6 outputs; a 64 min gas log, q = 54: (10, 7) fits NOx
+    within 0.44 %, (3,) 3.1 %). When every size has a failed network, all are refitted with the next seed
+    (``refit_attempts``).
 
     Returns
     -------
-    tuple of int
-        Hidden layer sizes (the last candidate when none fits).
+    model : DDModel
+        The chosen fit (the last tried when none passed).
+    info : dict
+        ``hidden`` (the chosen sizes), ``tried`` (per fit: seed, hidden, validation error, failed outputs),
+        ``bad`` (the failed (mode, output) of the returned model, empty when it passed).
     """
-    from ..ddmodel.model import INPUTS
-    from ..ddmodel.network import n_weights
+    from ..ddmodel import train_ddmodel
 
     st = log_settings()["train"]
-    q = rows - int(round(float(st["val_fraction"]) * rows))
     cands = [tuple(int(h) for h in c) for c in st["hidden_candidates"]]
-    for c in cands:
-        if n_weights(len(INPUTS), c) <= float(st["max_weights_per_row"]) * q:
-            return c
-    return cands[-1]
+    tried, best, model, bad = [], None, None, []
+    for attempt in range(1 + int(st.get("refit_attempts", 0))):
+        for hidden in cands:
+            model = train_ddmodel(train.reset_index(drop=True), outputs=outputs, restarts=restarts, seed=seed + attempt,
+                                  progress=progress, max_iter=max_iter, where=where, log_outputs=log_outputs,
+                                  hidden=hidden, val_fraction=float(st["val_fraction"]))
+            bad = failed_fits(model, train, outputs)
+            score = validation_error(model)
+            tried.append({"seed": seed + attempt, "hidden": list(hidden), "val_mean_abs_pct": score,
+                          "failed": [f"{MODE_NAMES.get(md, md)}:{o}" for md, o in bad]})
+            if not bad and (best is None or score < best[0]):
+                best = (score, model, hidden)
+        if best is not None:
+            return best[1], {"hidden": list(best[2]), "tried": tried, "bad": []}
+    return model, {"hidden": list(cands[-1]), "tried": tried, "bad": bad}
 
 
 def _holdout(windows: pd.DataFrame, fraction: float, seed: int, min_windows: int = 1) -> tuple[np.ndarray, str]:
@@ -253,21 +277,16 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
     outputs = [c for c in MONITORED if c in win.columns]
     t0 = time.perf_counter()
     log_outputs = [o for o in st.get("log_outputs", []) if o in outputs and (win[o] > 0).all()]
-    hidden = network_for_rows(int(train.groupby("mode").size().min()))
-    refits = []
-    for attempt in range(1 + int(st.get("refit_attempts", 0))):
-        model = train_ddmodel(train.reset_index(drop=True), outputs=outputs, restarts=restarts, seed=seed + attempt,
-                              progress=bool(progress), max_iter=max_iter, where=str(log), log_outputs=log_outputs,
-                              hidden=hidden, val_fraction=float(st["val_fraction"]))
-        bad = failed_fits(model, train, outputs)
-        if not bad:
-            break
-        refits.append({"seed": seed + attempt, "failed": [f"{MODE_NAMES.get(md, md)}:{o}" for md, o in bad]})
+    model, info = fit_reference(train, outputs, restarts=restarts, seed=seed, max_iter=max_iter, where=str(log),
+                                log_outputs=log_outputs, progress=bool(progress))
+    bad = info["bad"]
+    refits = [t for t in info["tried"] if t["failed"]]
     wall = time.perf_counter() - t0
     model.training.update({"trained_from_log": True, "log": str(log), "tagmap": m.where,
                            "steady_window_s": window, "settle_s": settle, "spread": spread, "log_outputs": log_outputs,
                            "windows": int(len(win)), "heldout_windows": int(mask.sum()), "train_wall_time_s": wall,
-                           "refits": refits, "hidden": list(hidden)})
+                           "refits": refits, "hidden": info["hidden"],
+                           "network_choice": info["tried"]})
     margins = st["condition_margin"]
     modes = {}
     for md, g in train.groupby("mode"):
@@ -282,12 +301,14 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
         # A reference that misses a parameter would judge healthy sensors faulty: refuse, write nothing.
         names = ", ".join(f"{MODE_NAMES.get(md, md)}:{o}" for md, o in bad)
         raise NoSteadyWindowError(
-            f"{log}: the reference did not learn {names} (seeds {seed} to {seed + len(refits) - 1}: the fit explains "
+            f"{log}: the reference did not learn {names} (seeds {seed} to {max(r['seed'] for r in refits)}, every network "
+            f"size of logs.toml [train] hidden_candidates: the fit explains "
             f"less than half of the parameter's spread over the training plateaus); nothing written. Try another "
             f"--seed or a log with more loads in that mode")
     if refits:
-        how += "; failed fits refitted with another seed: " + ", ".join(
-            f"seed {r['seed']}: {' '.join(r['failed'])}" for r in refits)
+        how += "; fits with a failed network discarded: " + ", ".join(
+            f"seed {r['seed']} {tuple(r['hidden'])}: {' '.join(r['failed'])}" for r in refits)
+    how += f"; network {tuple(info['hidden'])} (lowest validation error of the sizes tried)"
     heldout, outside = heldout_errors(model, win[mask], win, outputs, {"modes": modes})
     if outside:
         how += (f"; {outside} held-out windows outside the learned coverage not judged (the EDS does not judge "
