@@ -30,8 +30,9 @@ def test_gas_signatures_start_at_10_pct_load_on_a_fine_grid():
         loads = doc["modes"][st]["loads"]
         assert loads == list(LOADS[st])
         assert loads[0] == 10.0
-        low = [x for x in loads if x <= 25.0]
-        assert max(np.diff(low)) <= 2.5 + 1e-9
+        low = [x for x in loads if x <= 20.0]  # below the gas scavenge-onset band: 2.5 % steps
+        assert max(np.diff(low)) <= 2.5 + 1e-9 and 25.0 in loads
+        assert not any(21.0 < x < 25.0 for x in loads)  # no nominal-condition point inside the onset band
     assert doc["modes"]["diesel"]["loads"][0] == 10.0
 
 

@@ -51,15 +51,18 @@ from ..uds.warm_start import warm_start
 
 SCHEMA = "dftwin-signatures/1"
 GENERATED_BY = "python -m dftwin.eds.build_signatures"
-#: Load grid [% MCR] per signature set. The EDS judges from 10 % load in both modes; in gas mode the
-#: responses change fast below the scavenge onset (22-26 %: the EWG opening of the healthy engine steps
-#: from ~40 % to 44 % there) and a boost or speed fault at 10-20 % moves the EWG 5-10x more than at 25 %,
-#: so the low-load grid is finer (2.5 % steps). Near 10 % the twin's gas loop does not settle (a limit
-#: cycle of the GVU / governor loop, 2.6 % peak to peak of brake power at 10 %, 0.1 % at 12.5 %): there
-#: the response is taken against the cycle mean (``mean_time``), as the DD reference is.
+#: Load grid [% MCR] per signature set. The EDS judges from 10 % load in both modes; in gas mode a boost
+#: fault at 10-20 % moves the EWG twice as much as at 25 % and leaves NOx alone (below the scavenge onset),
+#: so the grid below the onset band is fine (2.5 % steps). No grid load inside the gas onset band
+#: (21.25-26.5 %, DD model metrics _low_load.scavenge_onset): there the response depends on where the onset
+#: lies at the conditions, which a nominal-condition point cannot say (a 22.5 % point made a boost fault at
+#: 22 % and 304 K ambient, adversarial PF5-02, look like a pre-onset one: unexplained); 20-25 % is
+#: interpolated. Near 10 % the twin's gas loop does not settle (a limit cycle of the GVU / governor loop,
+#: 2.6 % peak to peak of brake power at 10 %, 0.1 % at 12.5 %): there the response is taken against the
+#: cycle mean (``mean_time``), as the DD reference is.
 LOADS = {"diesel": (10.0, 25.0, 50.0, 75.0, 100.0),
-         "gas": (10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 50.0, 75.0, 100.0),
-         "gas_ewg_imposed": (10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 50.0, 75.0, 100.0)}
+         "gas": (10.0, 12.5, 15.0, 17.5, 20.0, 25.0, 50.0, 75.0, 100.0),
+         "gas_ewg_imposed": (10.0, 12.5, 15.0, 17.5, 20.0, 25.0, 50.0, 75.0, 100.0)}
 #: After settling, every engine runs this long more and its outputs are averaged [s]: the cycle mean of an
 #: engine on a limit cycle (a settled engine averages to its settled value).
 MEAN_TIME = 30.0
