@@ -197,11 +197,6 @@ class EngineDiagnostics:
         # last stretch of the window only (the log path: the online window's time span); default: the window
         self._settle_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("settle_window",
                                                                                     cfg.steady_window)) / cyc)))
-        # optional [steady] unsettled_window [s]: the span of the unsettled-operation term of the residual covariance
-        # (the RD's change between the first and the last third); default: settle_window. The log path sets it to
-        # the whole window: a factor is the window mean's, so its uncertainty is the change over that window
-        self._unsettled_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get(
-            "unsettled_window", cfg.raw.get("steady", {}).get("settle_window", cfg.steady_window))) / cyc)))
         self._steady = SteadyDetector(ks, spreads, cfg.load_tolerance, cfg.steady_keys,
                                       [cfg.steady_scale.get(key, 0.0) for key in cfg.steady_keys])
         self._rdbuf = RingBuffer(k, n, float, np.nan)  # RD over the steady window (settling test)
@@ -677,8 +672,8 @@ class EngineDiagnostics:
         ms = self._model_sigma(set_key)[act]
         # (c) unsettled operation: change of the window RD from its first to its last third
         # from the raw readings, less what their noise alone moves the two thirds' means (3 sigma)
-        short = self._unsettled_cycles < order.shape[0]  # [steady] unsettled_window / settle_window (the log path)
-        so = order[-self._unsettled_cycles:] if short else order
+        short = self._settle_cycles < order.shape[0]  # [steady] settle_window (the log path)
+        so = order[-self._settle_cycles:] if short else order
         m = max(1, so.shape[0] // 3)
         with np.errstate(all="ignore"):
             drift = np.abs(so[-m:, act].mean(axis=0) - so[:m, act].mean(axis=0)) / np.abs(ref)

@@ -181,8 +181,7 @@ def eds_overrides(aligned: AlignedLog, tagmap: TagMap, not_logged: list[str]) ->
         "average_window": dt if avg else max(cfg.average_window, st["min_average_samples_inst"] * dt),
         "steady": {"window": win, "load_tolerance": tagmap.load_tolerance or st["load_tolerance"],
                    "spread_window": win if avg else min(win, max(cfg.steady_window, st["spread_window_samples_inst"] * dt)),
-                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt)),
-                   "unsettled_window": win},
+                   "settle_window": win if avg else min(win, max(st["settle_window"] or cfg.steady_window, 3 * dt))},
         "load_exponent": tagmap.load_exponent,
     }
     notes = {}
