@@ -28,6 +28,7 @@ from dftwin.eds.hypotheses import (
     load_hypothesis_config,
     signature_sigma,
     signature_validated,
+    validated_bound,
 )
 
 
@@ -133,6 +134,14 @@ def test_signature_validated_needs_a_degradation_alone_isolated():
     r = np.zeros(n)
     r[3] = 0.03
     assert signature_validated(decide(r, chol, hyps, cfg.priors, cfg), cfg) is None  # a sensor winner
+    # a later window whose cost jumped beyond the bound (a sensor fault hiding in the allowance) is
+    # not taken as the new validation
+    jump = _deg(hyps, 0.5) * (1.0 + np.array([0.05, 0.0, -0.05, 0.0, 0.05, 0.0]))
+    jump[2] += 0.08
+    dec2 = decide(jump, chol, hyps, cfg.priors, cfg)
+    if dec2.best.kind == "degradation" and dec2.background is None and dec2.isolated:
+        assert dec2.best.cost > validated_bound(v[1][1], n, cfg)
+        assert signature_validated(dec2, cfg, previous=v) is None
 
 
 # ---------------------------------------------------------------- measured sensor signature error

@@ -781,12 +781,14 @@ class EngineDiagnostics:
         if self._det_since is None:
             self._det_since = t
         self._evidence.observe(t, dec.j_healthy)
-        v = signature_validated(dec, hc)
+        key = (self._steady.demand_since, mode_name)
+        old = getattr(self, "_sig_valid", None)
+        v = signature_validated(dec, hc, old[1] if old is not None and old[0] == key else None)
         if v is not None and not self._evidence.growing(t, self._det_since):
             # one degradation alone explains the settled residuals at this demand: its signature's mismatch
             # here is measured (docs/eds.md "A sensor fault beside a degradation"), a later sensor fault
             # cannot hide in its signature error
-            self._sig_valid = ((self._steady.demand_since, mode_name), v)
+            self._sig_valid = (key, v)
         best = dec.best
         for f in (best, getattr(dec, "background", None)):  # the estimated health index (eds/health.py)
             if f is not None and f.kind == "degradation" and f.theta and dec.consistent:

@@ -305,7 +305,6 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
 
     order = sorted((i for i in range(len(singles)) if i not in dominated), key=lambda i: singles[i].score)
     validated = validated or {}
-    q_noise = chi2_quantile(cfg.alpha_consistent, n)
 
     def _valid(h, th: float) -> bool:
         """``h`` is a degradation validated here and ``th`` within the tolerance band of its size."""
@@ -337,9 +336,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             pred = pred + part
             var = var + _sig(hyps[m], part, th) ** 2
             if _valid(hyps[m], th):
-                sq = math.sqrt(q_noise)
-                jv = math.sqrt(max(validated[hyps[m][0]][1], 0.0))
-                thr = max(thr, ((1.0 + cfg.validated_tolerance) * (jv + sq) + sq) ** 2)
+                thr = max(thr, validated_bound(validated[hyps[m][0]][1], n, cfg))
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
@@ -497,14 +494,28 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
     return dec
 
 
-def signature_validated(dec: Decision, cfg) -> tuple[str, tuple[float, float]] | None:
+def validated_bound(j_v: float, n: int, cfg) -> float:
+    """Largest own cost J [-] of a degradation validated at cost ``j_v`` on ``n`` parameters:
+    ``((1 + tol) (sqrt(J_v) + sqrt(q)) + sqrt(q))^2``, ``q`` the chi-square(n) quantile at
+    ``alpha_consistent`` and ``tol`` = ``cfg.validated_tolerance`` (see ``consistent`` in :func:`decide`)."""
+    sq = math.sqrt(chi2_quantile(cfg.alpha_consistent, n))
+    return ((1.0 + cfg.validated_tolerance) * (math.sqrt(max(j_v, 0.0)) + sq) + sq) ** 2
+
+
+def signature_validated(dec: Decision, cfg, previous: tuple[str, tuple[float, float]] | None = None
+                        ) -> tuple[str, tuple[float, float]] | None:
     """``(component, (theta, J))`` when ``dec``'s winner is one degradation alone, isolated (consistent
     within its signature error): the ``validated`` argument of :func:`decide`, its own cost ``J``
     (no signature error) the measure of its signature's mismatch here; else None. The caller takes
-    it only on settled evidence (not during a ramp) and keeps it per steady demand and mode."""
+    it only on settled evidence (not during a ramp) and keeps it per steady demand and mode. With a
+    ``previous`` validation of the same component, a new one is taken only within its bound
+    (:func:`validated_bound`): a sensor fault that appeared since must not be validated into the
+    degradation's mismatch."""
     b = dec.best
     if (b is None or b.kind != "degradation" or len(b.theta) != 1 or dec.background is not None
             or not dec.isolated):
+        return None
+    if previous is not None and previous[0] == b.name and b.cost > validated_bound(previous[1][1], dec.n, cfg):
         return None
     return b.name, (float(b.theta[0]), float(b.cost))
 
