@@ -137,3 +137,29 @@ def test_a_reference_that_did_not_learn_a_parameter_is_refused(trained, tmp_path
     with pytest.raises(DataFileError, match="did not learn gas:brake_power.*nothing written"):
         train_from_log(d / "run" / "log.csv", d / "run" / "tags.toml", tmp_path / "m", restarts=1, progress=False)
     assert not (tmp_path / "m" / "model.json").exists()
+
+
+def test_a_mode_with_as_many_windows_as_weights_is_fitted():
+    """The 6 h mixed log's failure: 184 diesel windows, brake power linear in load, fitted as a constant by
+    the (10, 7) network with seed 0 (Bayesian regularisation's start beta = (q - N) / 2 E_D near 0 for q = 166,
+    N = 165). The reference chooses among the sizes on its validation rows and discards failed fits."""
+    import pandas as pd
+
+    from dftwin.ddmodel import train_ddmodel
+    from dftwin.logs.train_from_log import failed_fits, fit_reference
+
+    rng = np.random.default_rng(3)
+    plateau = np.repeat(np.arange(34), 6)[:184]
+    loads = rng.uniform(30.0, 97.5, 34)[plateau]
+    y = 87.75 * loads * (1.0 + 0.001 * rng.standard_normal(loads.size))
+    frame = pd.DataFrame({"load": loads, "mode": 1.0, "ambient_temperature": 298.15,
+                          "air_cooler_coolant_temperature": 298.15, "gvu_gas_pressure": 5.92,
+                          "diesel_lhv": 42.6, "gas_lhv": 50.0, "brake_power": y, "plateau": plateau})
+    # the failure is real: the paper's network alone, seed 0
+    alone = train_ddmodel(frame, outputs=["brake_power"], restarts=2, seed=0, progress=False, hidden=(10, 7))
+    assert failed_fits(alone, frame, ["brake_power"])
+    model, info = fit_reference(frame, ["brake_power"], restarts=2, seed=0, max_iter=300, where="synthetic")
+    assert not info["bad"] and not failed_fits(model, frame, ["brake_power"])
+    assert any(t["failed"] and t["hidden"] == [10, 7] for t in info["tried"])
+    pred = model.predict(frame)["brake_power"].to_numpy()
+    assert np.max(np.abs(pred / y - 1.0)) < 0.01
