@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from dftwin.eds.hypotheses import (
@@ -206,6 +206,7 @@ def test_a_degradation_alone_never_gets_a_sensor_beside_it(theta, seed):
 
 @given(st.floats(0.03, 0.5), st.integers(0, 10_000),
        st.sampled_from(sorted((m, c) for m, t in _cfg().signature_error_by.items() for c in t)))
+@example(0.5, 663, ("gas", "air_filter"))  # found by hypothesis: the LS size 0.21 (true 0.5) passed the sensor start
 @settings(max_examples=50, deadline=None)
 def test_no_sensor_beside_a_degradation_within_its_measured_signature_error(theta, seed, mode_component):
     """With a component's measured signature error (eds.toml [hypotheses.signature_error_by]), a

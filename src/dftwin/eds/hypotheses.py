@@ -321,7 +321,29 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         return signature_sigma(cfg, h[0], h[1], part, mode, params)
 
     def consistent(mem: list[int], ths: list[float]) -> bool:
-        """The set's own cost, with the signatures' error, within the chi-square quantile.
+        """The set explains the residuals within the signatures' error (:func:`consistent_at`).
+
+        A degradation alone is judged at its best size, not only at the least-squares one: the
+        size fitted on the noise alone is pulled by the signature's own mismatch (a pattern off by
+        its measured error may fit at half its true severity, where the allowed error is smaller),
+        so it explains the residuals if it does so at any size of its grid or between two of them.
+        """
+        if consistent_at(mem, ths):
+            return True
+        if len(mem) == 1 and hyps[mem[0]][1] == "degradation":
+            h = hyps[mem[0]]
+            if h[0] in validated:
+                # validated here: its bound already holds its measured mismatch at the validated
+                # size; another size would bring back the signature error the validation removed
+                return False
+            grid = np.asarray(h[3], dtype=float)
+            trial = np.concatenate([grid, 0.5 * (grid[1:] + grid[:-1])])
+            return any(consistent_at(mem, [float(s)]) for s in trial if s != 0.0)
+        return False
+
+    def consistent_at(mem: list[int], ths: list[float]) -> bool:
+        """The set's own cost at the sizes ``ths``, with the signatures' error, within the
+        chi-square quantile.
 
         With a validated degradation in the set the bound is its mismatch's: the whitened mismatch
         ``m`` of its signature here is fixed up to the severity's change (at most the tolerance
@@ -377,11 +399,13 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
                     if singles[m].kind == "sensor" and singles[m].targets[0] not in corrected]
             if j_set - j_new - extra < cfg.margin or (sens and min(sens) < cfg.min_size):
                 break  # each member must lower D by the margin and be a fault of reportable size
-            if any(singles[m].kind == "degradation" for m in new) and (consistent(members, thetas)
-                                                                      or not consistent(new, th_new)):
+            deg = [m for m in new if singles[m].kind == "degradation"]
+            if deg and (consistent(members, thetas) or consistent(deg, [singles[deg[0]].theta[0]])
+                        or not consistent(new, th_new)):
                 # a sensor beside a degradation only when the degradation alone cannot explain the
                 # pattern (within the signatures' error) and the two together can: a degradation's
-                # own signature mismatch must never be absorbed as a CF on a healthy sensor
+                # own signature mismatch must never be absorbed as a CF on a healthy sensor (also
+                # when the search started from the sensor and the degradation came second)
                 break
             members, thetas, j_set = new, th_new, j_new
         return members, thetas, j_set
@@ -394,7 +418,8 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         # the greedy start may be the wrong component (a sensor fault distorts the pattern): start
         # from every degradation too and keep the lowest-cost set that explains the residuals
         tries = [(members, thetas, j_set)] + [grow(i) for i in order[1:] if singles[i].kind == "degradation"]
-        ok = [tr for tr in tries if len(tr[0]) > 1 and consistent(tr[0], tr[1])]
+        ok = [tr for tr in tries if (len(tr[0]) > 1 or singles[tr[0][0]].kind == "degradation")
+              and consistent(tr[0], tr[1])]
         if ok:
             members, thetas, j_set = min(ok, key=lambda tr: set_score(tr[0], tr[2]))
     members, thetas = _best_background(rw, members, thetas, j_set, singles, wh, refit, consistent)
