@@ -126,10 +126,11 @@ def test_u1_boost_drop_and_lambda_as_the_paper(u1):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue #14 part 4, open: corrections at 19.0 / 29.3 s (paper 15 / 20 s). Not the EDS gate: the twin's "
-    "engine itself is in transient until ~16 s after the fault (governor swing of brake power +-5 %) and for "
-    "~6 s after the speed correction (paper: power back in 2 s); a 2 s or 1.5 s steady window gives "
-    "18.1 / 27.4 s and 19.1 / 28.2 s. The governor's response to the reading step is the open item."))
+    "issue #14 part 4, open: corrections at 19.0 / 29.3 s (paper 15 / 20 s). The EDS gate (3 s steady window + "
+    "2 s persistence, restarted after a correction) is the paper's whole 5 s interval, so the twin's key readings "
+    "would have to settle within 2 s in all after the fault and the speed correction; they take 4.0 + 5.3 s. "
+    "Measured on the UDS loop (tools/u1_correction_times.py, docs/fidelity.md): the best diesel governor / "
+    "inertia holding the U-1 figures gives 18.7 / 28.0 s (17.7 / 26.9 s without them): it needs a ~2 s EDS gate too."))
 def test_u1_corrections_within_2s_of_the_paper(u1):
     c = _cmp(u1)
     assert c["speed_correction_time"]["twin"] == pytest.approx(15.0, abs=2.0)
