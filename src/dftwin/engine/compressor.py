@@ -30,15 +30,28 @@ class Compressor:
         self.t_ref = c["reference_temperature"]  # K
         self.p_ref = spec["ambient"]["pressure"]  # bar
         frac = c["design_rise_fraction"]
-        self.rise = (c["design_pressure_ratio"] - 1.0) / frac  # -, zero-flow PR rise at s = 1
+        self.cp = spec["air"]["cp"]
+        self.kappa = spec["air"]["gas_constant"] / self.cp  # (gamma-1)/gamma
+        #: speed-line head term: "pressure_rise" (PR - 1) or "isentropic" (PR^kappa - 1, the isentropic
+        #: enthalpy rise over cp T_in: the head a centrifugal stage makes goes as its tip speed squared)
+        self.head_law = c.get("speed_line_head", "pressure_rise")
+        if self.head_law not in ("pressure_rise", "isentropic"):
+            raise ValueError(f"turbocharger.compressor.speed_line_head: {self.head_law!r}; allowed 'pressure_rise' or 'isentropic'")
+        self.rise = self._head(c["design_pressure_ratio"]) / frac  # -, zero-flow head at s = 1
         # (math, not numpy: a numpy scalar here would turn every single-engine float into np.float64)
         self.choke = c["design_flow"] / math.sqrt(1.0 - frac)  # kg/s corrected, at s = 1
         self.design_flow = c["design_flow"]
         self.eta_max = c["peak_efficiency"]
         self.k_flow = c["efficiency_flow_curvature"]
         self.k_speed = c["efficiency_speed_curvature"]
-        self.cp = spec["air"]["cp"]
-        self.kappa = spec["air"]["gas_constant"] / self.cp  # (gamma-1)/gamma
+
+    def _head(self, pressure_ratio, xp=None):
+        """Head term of the speed lines [-] for a total pressure ratio [-] (``speed_line_head``)."""
+        if self.head_law == "pressure_rise":
+            return pressure_ratio - 1.0
+        if xp is None:
+            return pressure_ratio ** self.kappa - 1.0
+        return xp.maximum(pressure_ratio, 1e-9) ** self.kappa - 1.0
 
     def operate(self, speed, pressure_ratio, t_in, p_in, xp=NUMPY, flow_factor=1.0, efficiency_factor=1.0):
         """Flow, efficiency, outlet temperature and power at a speed and pressure ratio.
@@ -66,7 +79,7 @@ class Compressor:
         """
         theta = xp.sqrt(t_in / self.t_ref)
         s = xp.maximum(speed / self.n_design / theta, 1e-3)
-        head = xp.clip((pressure_ratio - 1.0) / (self.rise * s * s), 0.0, 1.0)
+        head = xp.clip(self._head(pressure_ratio, xp) / (self.rise * s * s), 0.0, 1.0)
         m_corr = self.choke * flow_factor * s * xp.sqrt(1.0 - head)
         m = m_corr * (p_in / self.p_ref) / theta
         x = m_corr / (self.design_flow * flow_factor * s) - 1.0
