@@ -87,8 +87,9 @@ def test_u2_ewg_settles_as_the_paper(u2):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "issue #14 part 4, open: the T/C speed rises +7.2 % (paper +5.4 %): the compressor map's speed-line "
-    "shape, not a calibration figure (docs/fidelity.md)"))
+    "issue #14 part 4, open: the T/C speed rises +7.2 % (paper +5.4 %): the compressor map's speed lines on PR - 1; "
+    "on the isentropic head (engine/compressor.py speed_line_head) it is +5.1 % with every band held, not shipped "
+    "yet: the rebuilt DD model misses its gas NOx accuracy target (docs/fidelity.md)"))
 def test_u2_tc_speed_as_the_paper(u2):
     assert _cmp(u2)["tc_speed_vs_reference"]["twin"] == pytest.approx(0.054, rel=0.25)
 

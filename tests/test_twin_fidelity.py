@@ -102,7 +102,8 @@ def test_u2_boost_lambda(u2):
     "+7.2 % (paper +5.4 %): on the ellipse speed lines of the compressor map (engine/compressor.py) the "
     "squared corrected speed is a weighted mean of the pressure-rise and flow terms, and both rise ~15 % "
     "here (boost +11 %, air flow +8 %), so s rises ~7 % whatever the map's design point; the paper's "
-    "compressor needs less speed for the same boost. Strict: passes -> remove the mark."))
+    "compressor needs less speed for the same boost; on the isentropic head (speed_line_head, docs/fidelity.md) it is "
+    "+5.1 %, not shipped yet. Strict: passes -> remove the mark."))
 def test_u2_tc_speed(u2):
     rec, pre = u2
     paper = paper_results()["case_U2"]
@@ -137,3 +138,51 @@ def test_u2_ewg_after_speed_correction():
         tw.step(r)
     rel = float(tw.outputs["waste_gate_opening"]) / healthy - 1.0
     assert abs(rel - paper) <= 0.10, f"EWG {100 * rel:+.1f} % of its healthy opening, paper {100 * paper:+g} +- 10 %"
+
+
+@pytest.mark.parametrize("law", ["pressure_rise", "isentropic"])
+def test_compressor_speed_line_head_keeps_the_design_point(law):
+    """Both speed-line head laws put the design pressure ratio and flow at the design speed (s = 1)."""
+    import copy
+
+    from dftwin.engine.compressor import Compressor
+    from dftwin.engine.spec import EngineSpec
+
+    spec = EngineSpec.load()
+    data = copy.deepcopy(spec.data)
+    data["turbocharger"]["compressor"]["speed_line_head"] = law
+    comp = Compressor(data)
+    c = data["turbocharger"]["compressor"]
+    t_ref, p_ref = c["reference_temperature"], data["ambient"]["pressure"]
+    m, *_ = comp.operate(np.array([comp.n_design]), np.array([c["design_pressure_ratio"]]), np.array([t_ref]),
+                         np.array([p_ref]))
+    assert float(m[0]) == pytest.approx(c["design_flow"], rel=1e-9)
+
+
+def test_compressor_isentropic_head_needs_less_speed_for_more_boost():
+    """U-2's boost +11 % at +8 % air flow: the isentropic head asks ~2 % less T/C speed rise than PR - 1."""
+    import copy
+
+    from scipy.optimize import brentq
+
+    from dftwin.engine.compressor import Compressor
+    from dftwin.engine.spec import EngineSpec
+
+    data = copy.deepcopy(EngineSpec.load().data)
+    c = data["turbocharger"]["compressor"]
+    t_ref, p_ref, pr0 = c["reference_temperature"], data["ambient"]["pressure"], c["design_pressure_ratio"]
+
+    def speed_for(comp, pr, flow):
+        f = lambda n: float(comp.operate(np.array([n]), np.array([pr]), np.array([t_ref]), np.array([p_ref]))[0][0]) - flow
+        return brentq(f, 0.5 * comp.n_design, 2.0 * comp.n_design)
+
+    rise = {}
+    for law in ("pressure_rise", "isentropic"):
+        data["turbocharger"]["compressor"]["speed_line_head"] = law
+        comp = Compressor(data)
+        rise[law] = speed_for(comp, pr0 * 1.11, c["design_flow"] * 1.08) / speed_for(comp, pr0, c["design_flow"]) - 1.0
+    assert 0.06 < rise["pressure_rise"] < 0.09
+    assert 0.04 < rise["isentropic"] < 0.065
+    with pytest.raises(ValueError, match="speed_line_head"):
+        data["turbocharger"]["compressor"]["speed_line_head"] = "cubic"
+        Compressor(data)
