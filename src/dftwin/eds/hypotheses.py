@@ -164,24 +164,42 @@ def _response(sizes: np.ndarray, pw: np.ndarray, theta: float) -> np.ndarray:
     return (1.0 - w) * pw[i] + w * pw[i + 1]
 
 
-def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | None = None) -> np.ndarray:
-    """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter: eps x |pred|.
+def signature_sigma(cfg, name: str, kind: str, pred: np.ndarray, mode: str | None = None,
+                    params: tuple[str, ...] | None = None) -> np.ndarray:
+    """1-sigma error [-] of one hypothesis' predicted RD ``pred`` per parameter.
 
-    ``eps`` is the component's measured signature error in ``mode`` (``cfg.signature_error_by``,
-    ``{"diesel": {component: eps}, "gas": {...}}``, from ``python -m dftwin.eds.measure_signature_error``;
-    a set key such as ``gas_ewg_imposed`` uses its mode's figures) for a degradation listed there,
-    else the blanket ``cfg.signature_error``.
+    ``eps x |pred|``: ``eps`` is the component's measured signature error in ``mode``
+    (``cfg.signature_error_by``, ``{"diesel": {component: eps}, "gas": {...}}``, from
+    ``python -m dftwin.eds.measure_signature_error``; a set key such as ``gas_ewg_imposed`` uses its
+    mode's figures) for a degradation listed there, else the blanket ``cfg.signature_error``.
+
+    A sensor hypothesis with measured figures (``cfg.sensor_signature_error[mode][sensor]``,
+    ``{parameter: eps_i}``, from ``python -m dftwin.eds.measure_sensor_signature_error``) gets, per
+    parameter ``i`` named in ``params`` (the active axis of ``pred``),
+    ``max(eps x |pred_i|, eps_i x max_j |pred_j|)``: off the signature grid (loads between the grid
+    loads, hot or cold Table 2 corners) the closed loop of a control sensor moves some parameters
+    (NOx, the EWG opening) by a share of the fault's largest deviation that the signature, simulated
+    at nominal conditions, predicts near zero. Only the closed-loop sets measured (``diesel``,
+    ``gas``; not ``gas_ewg_imposed``, whose boost loop is open) use them.
     """
     eps = cfg.signature_error
     if kind == "degradation" and mode:
         eps = (getattr(cfg, "signature_error_by", None) or {}).get(mode.split("_")[0], {}).get(name, eps)
-    return eps * np.abs(pred)
+    out = eps * np.abs(pred)
+    if kind == "sensor" and mode and params is not None:
+        per = (getattr(cfg, "sensor_signature_error", None) or {}).get(mode, {}).get(name)
+        if per:
+            big = float(np.max(np.abs(pred))) if pred.size else 0.0
+            floor = np.array([per.get(p, 0.0) for p in params]) * big
+            out = np.fmax(out, floor)
+    return out
 
 
 def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str, ...], np.ndarray, np.ndarray]],
            priors: dict[str, float], cfg, reference: tuple[np.ndarray, float] | None = None,
            full: bool = True, pairs: list | None = None, mode: str | None = None,
-           corrected: tuple[str, ...] = ()) -> Decision:
+           corrected: tuple[str, ...] = (), params: tuple[str, ...] | None = None,
+           validated: dict[str, tuple[float, float]] | None = None) -> Decision:
     """Fit the hypotheses to the residuals and apply the decision rule.
 
     Parameters
@@ -214,7 +232,21 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         error (the size of a loop sensor's bias rests on its signature, ~10 %): a member of a
         multiple-fault set below ``cfg.min_size`` is allowed for them, so that the factor can be
         refined instead of its remainder making every other fault unexplainable.
-
+    params : tuple of str, optional
+        Names of the active parameters (the axis of ``r``): selects the measured per-parameter
+        signature error of the sensor hypotheses (:func:`signature_sigma`); None: the blanket figure.
+    validated : dict, optional
+        ``{component: (theta_v, J_v)}``: a degradation that alone explained the settled residuals
+        (isolated, within its signature error) at this operating point, at severity ``theta_v``
+        with its own cost ``J_v`` (no signature error), earlier in the episode (the caller keeps it
+        per steady demand and mode, :func:`signature_validated`). Its signature's mismatch here is
+        then measured; while its fitted severity stays within ``cfg.validated_tolerance x theta_v``,
+        the search for sensor faults beside it (the set search, not the final consistency of the
+        winner) gives it the signature error only on the change of its prediction,
+        ``eps x |s(theta) - s(theta_v)|``, and bounds its cost by the measured mismatch plus the
+        noise (``consistent``): a sensor fault appearing later can no longer hide in the blanket
+        allowance ``eps x |s(theta)|`` of a large degradation (docs/eds.md "A sensor fault beside a
+        degradation").
     Notes
     -----
     Several simultaneous sensor faults (up to ``cfg.max_faults``) are searched
@@ -272,22 +304,49 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         return th, sg, j
 
     order = sorted((i for i in range(len(singles)) if i not in dominated), key=lambda i: singles[i].score)
+    validated = validated or {}
+    q_noise = chi2_quantile(cfg.alpha_consistent, n)
+
+    def _valid(h, th: float) -> bool:
+        """``h`` is a degradation validated here and ``th`` within the tolerance band of its size."""
+        if h[1] != "degradation" or h[0] not in validated:
+            return False
+        tv = validated[h[0]][0]
+        return abs(th - tv) <= cfg.validated_tolerance * abs(tv)
+
+    def _sig(h, part: np.ndarray, th: float) -> np.ndarray:
+        """Signature error of hypothesis ``h`` at size ``th`` (``part`` its prediction) in the set search."""
+        if _valid(h, th):
+            # validated here within the noise: only the change since counts (docstring, ``validated``)
+            return signature_sigma(cfg, h[0], h[1], part - _response(h[3], h[4], validated[h[0]][0]), mode, params)
+        return signature_sigma(cfg, h[0], h[1], part, mode, params)
 
     def consistent(mem: list[int], ths: list[float]) -> bool:
-        """The set's own cost, with the signatures' error, within the chi-square quantile."""
+        """The set's own cost, with the signatures' error, within the chi-square quantile.
+
+        With a validated degradation in the set the bound is its mismatch's: the whitened mismatch
+        ``m`` of its signature here is fixed up to the severity's change (at most the tolerance
+        ``tol``), ``sqrt(J_v) = |m_v + e_v|`` when validated, so by the triangle inequality
+        ``sqrt(J) = |m + e| <= (1 + tol) (sqrt(J_v) + |e_v|) + |e|``, each noise norm below
+        ``sqrt(q)``, the chi-square(n) quantile at ``alpha_consistent``."""
         pred = np.zeros(n)
         var = np.zeros(n)
+        thr = chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
         for m, th in zip(mem, ths):
             part = _response(hyps[m][3], hyps[m][4], th)
             pred = pred + part
-            var = var + signature_sigma(cfg, hyps[m][0], hyps[m][1], part, mode) ** 2
+            var = var + _sig(hyps[m], part, th) ** 2
+            if _valid(hyps[m], th):
+                sq = math.sqrt(q_noise)
+                jv = math.sqrt(max(validated[hyps[m][0]][1], 0.0))
+                thr = max(thr, ((1.0 + cfg.validated_tolerance) * (jv + sq) + sq) ** 2)
         cov = chol @ chol.T + np.diag(var)
         res = r - pred
         try:
             j_aug = float(res @ np.linalg.solve(cov, res))
         except np.linalg.LinAlgError:
             return False
-        return j_aug <= chi2_quantile(cfg.alpha_consistent, max(1, n - len(mem)))
+        return j_aug <= thr
 
     # sensor faults on top of the first explanation: sensors on a sensor, or sensors on ONE degradation
     # (a sensor fault while the engine degrades; the degradation and the sensor sizes fitted together)
@@ -423,7 +482,7 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
             if nm in names:
                 part = _response(names[nm][3], names[nm][4], th)
                 pred = pred + part
-                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode) ** 2
+                var = var + signature_sigma(cfg, nm, names[nm][1], part, mode, params) ** 2
     cov = chol @ chol.T + np.diag(var)
     res = r - pred
     try:
@@ -436,6 +495,18 @@ def decide(r: np.ndarray, chol: np.ndarray, hyps: list[tuple[str, str, tuple[str
         _split_mixed(dec, best, {h[0]: h[1] for h in hyps})
         dec.background_margin = bg_margin
     return dec
+
+
+def signature_validated(dec: Decision, cfg) -> tuple[str, tuple[float, float]] | None:
+    """``(component, (theta, J))`` when ``dec``'s winner is one degradation alone, isolated (consistent
+    within its signature error): the ``validated`` argument of :func:`decide`, its own cost ``J``
+    (no signature error) the measure of its signature's mismatch here; else None. The caller takes
+    it only on settled evidence (not during a ramp) and keeps it per steady demand and mode."""
+    b = dec.best
+    if (b is None or b.kind != "degradation" or len(b.theta) != 1 or dec.background is not None
+            or not dec.isolated):
+        return None
+    return b.name, (float(b.theta[0]), float(b.cost))
 
 
 def _best_background(rw: np.ndarray, members: list[int], thetas: list[float], j_set: float, singles: list[Fit],
@@ -587,6 +658,12 @@ class HypothesisConfig:
     noise: dict[str, float]
     model_sigma: dict[str, dict[str, float]]
     model_sigma_floor: float
+    #: per mode, control sensor and parameter: the measured sensor signature error [-] relative to the
+    #: signature's largest deviation (eds.toml [hypotheses.sensor_signature_error.<mode>.<sensor>])
+    sensor_signature_error: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    #: relative band of severity [-] around a validated degradation's severity in which only the change
+    #: of its prediction gets the signature error (eds.toml [hypotheses] validated_tolerance; 0: off)
+    validated_tolerance: float = 0.0
 
 
 def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
@@ -633,4 +710,8 @@ def load_hypothesis_config(raw: dict, where: str) -> HypothesisConfig:
         evidence_z=num(h, "evidence_z", 0.0, 100.0, "hypotheses") if "evidence_z" in h else 0.0,
         priors=priors, noise=noise, model_sigma=ms,
         model_sigma_floor=num(res, "model_sigma_floor", 0.0, 1.0, "residuals"),
+        validated_tolerance=num(h, "validated_tolerance", 0.0, 1.0, "hypotheses") if "validated_tolerance" in h else 0.0,
+        sensor_signature_error={m: {sn: {k: num(t, k, 0.0, 1.0, f"hypotheses.sensor_signature_error.{m}.{sn}")
+                                         for k in t} for sn, t in per.items()}
+                                for m, per in h.get("sensor_signature_error", {}).items()},
     )
