@@ -365,29 +365,7 @@ def test_steps_of_the_engine_do_not_withdraw_a_cf():
     assert not kinds(ev, "correction_withdrawn") and "turbine_outlet_temperature" in eds.correction_factors
 
 
-# ------------------------------------------------------------------ drifts
-@pytest.mark.parametrize("rate", [0.001, -0.0015])
-def test_drift_is_classified_once_and_its_cf_updates_are_bounded(rate):
-    """A drifting sensor: one drift detection (recalibrate / replace), at most 1 + drift_max_updates factors,
-    each leaving the reading closer to the truth than the raw one."""
-    eng = FakeEngine(mode=1, noise=0.002, seed=8)
-    eds = EngineDiagnostics(FakeModel())
-    eng.run(eds, 0, 10)
-    err = lambda t: rate * max(0.0, t - 10.0)  # noqa: E731 - relative error of the raw reading
-    ev = _cf_run(eng, eds, 10, 150, lambda t: {"turbine_outlet_temperature": err(t)})
-    cfs = [c for c in eds.corrections if c["signal"] == "turbine_outlet_temperature"]
-    drift = [d for d in eds.detections if d.get("kind") == "drift"]
-    assert len(drift) == 1 and drift[0]["signal"] == "turbine_outlet_temperature"
-    assert drift[0]["drift_rate"] == pytest.approx(rate, rel=0.5)
-    assert 2 <= len(cfs) <= 1 + eds.config.drift_max_updates
-    assert [d["signal"] for d in eds.detections] == ["turbine_outlet_temperature"] * 2  # first detection + drift
-    for c in cfs:  # each factor corrects towards the truth: the raw error at that time, same direction
-        assert (c["total"] - 1.0) * rate < 0.0
-    total = eds.correction_factors["turbine_outlet_temperature"]
-    e_end = err(150.0)
-    assert abs((1 + e_end) * total - 1.0) < abs(e_end)
-    assert kinds(ev, "notice") and not kinds(ev, "correction_withdrawn")
-    _check_records(eds)
+# drifts: tests/test_drift_eds.py
 
 
 # ------------------------------------------------------------------ settling after a load change

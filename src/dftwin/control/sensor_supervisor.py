@@ -132,6 +132,25 @@ class ControlSensorSupervisor:
         self.boost_substitute_source = "expected value"
         return expected
 
+    def declare_failed(self, t: float, signal: str, kind: str, deviation: float, detail: str) -> SensorFailure | None:
+        """Declare a control sensor failed on outside evidence (the EDS: a drift past its limit).
+
+        From the next step the ECS runs on the substitute (speed: the pickups' vote; boost: the
+        expected value, the turbocharger-speed relation having been learned on the drifting
+        reading). Returns the failure, or None when ``signal`` is no control sensor or failed already."""
+        c = self.checks.get(signal)
+        if c is None or c.failed is not None:
+            return None
+        c._fail(kind, deviation, detail)
+        if signal == SPEED and math.isfinite(self.speed_vote):
+            self.substitutes[SPEED] = self.speed_vote
+        elif signal == BOOST and math.isfinite(self.expected_boost):
+            self.boost_substitute_source = "expected value"
+            self.substitutes[BOOST] = self.expected_boost
+        f = SensorFailure(t, signal, kind, deviation, detail)
+        self.failures.append(f)
+        return f
+
     # ------------------------------------------------------------------ update
     def update(self, t: float, measured: dict, true_speed: float, *, load: float, gas_mode: bool,
                speed_setpoint: float, boost_reference: float = math.nan, ewg: tuple[float, float] | None = None,

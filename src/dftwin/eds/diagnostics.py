@@ -46,6 +46,7 @@ from .failures import (
     SensorFailureDetector,
 )
 from .hypotheses import EvidenceTrend, decide, load_hypothesis_config
+from .drift_correction import DriftCorrection
 from .health import HealthTracker
 from .isolation import is_mechanical
 from .lag import LagMonitor
@@ -101,7 +102,7 @@ _CONDITION_KEYS = ("load", "mode", "ambient_temperature", "air_cooler_coolant_te
                    "diesel_lhv", "gas_lhv")
 
 
-class EngineDiagnostics:
+class EngineDiagnostics(DriftCorrection):
     """The EDS of one engine.
 
     Parameters
@@ -167,7 +168,6 @@ class EngineDiagnostics:
         self._cf_info: dict[str, dict] = {}        # sensor -> time the factor in force was set, its records
         self._cf_hist: dict[str, list[float]] = {}  # sensor -> its last 4 readings (step re-check)
         self._err_hist: dict[str, list[tuple[float, float]]] = {}  # sensor -> (time, raw reading error) per CF
-        self._drifting: dict[str, dict] = {}       # sensor -> drift classification (one per cause)
 
         # ------------------------------------------------ parameter axis and precomputed arrays
         extra = [n for n in ("engine_speed", *cfg.steady_keys) if n not in MONITORED]
@@ -266,6 +266,7 @@ class EngineDiagnostics:
         self._levels: list[tuple[int, float, np.ndarray, np.ndarray]] = []
         #: The last hypothesis decision (for displays and tests).
         self.last_decision = None
+        self._drift_init()  # corrected sensors watched for a drift (eds/drift_correction.py)
 
         # ------------------------------------------------ state
         self._ep = _Episode()
@@ -488,6 +489,8 @@ class EngineDiagnostics:
             v = np.where(fin, v, np.nan)  # inf -> NaN (classified, then ignored)
         if self.correction_factors:
             self._step_recheck(t, v, events)
+        if self._drift.tracks:
+            self._drift_step(t, events)
         skip = self._skip_rate or (mode != 0 and self._steady.mode not in (None, mode))  # a mode transfer steps the ECS outputs
         if math.isfinite(load) and not abs(load - self._last_load) <= cfg.load_tolerance:
             if math.isfinite(self._last_load):
@@ -613,6 +616,7 @@ class EngineDiagnostics:
             # every active parameter normal over the whole window (the healthy fast path)
             self._det_since = None
             self._winner = None
+            self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
             if self.episode.state is not Episode.WATCHING:
                 self._end_episode(t, events)
             return
@@ -774,6 +778,7 @@ class EngineDiagnostics:
             # normal band over a whole window, the confirmation of the paper)
             self._det_since = None
             self._winner = None
+            self._drift.confirm(t)
             return
         if self._det_since is None:
             self._det_since = t
@@ -836,16 +841,17 @@ class EngineDiagnostics:
         if sensors[pick] in self.correction_factors and self._recheck_fit(t, sensors[pick], best.theta[pick],
                                                                           best.sigma[pick], events):
             return  # the corrected reading is off by its own factor: the fault is gone, the factor withdrawn
+        if sensors[pick] in self.correction_factors and not self._drift_settled(t):
+            # a corrected sensor off right after a load change: the reference's own transient error as much
+            # as the sensor's; no update, no drift verdict until the engine has settled (settle_after_load_change)
+            return
         for s, th, sg in zip(best.targets, best.theta, best.sigma):
             if s not in ep.announced_set:
                 ep.announced_set.add(s)
                 ep.announced = s
-                if s in self._drifting:
-                    continue  # classified as drifting already: one alarm per cause (ISA-18.2)
-                if self._is_drift(s, th):
-                    self._announce_drift(t, s, th, sg, events)
-                else:
-                    self._announce_h(t, s, th, sg, dec, events)
+                if self._drift.off_again(s, th, self.correction_factors.get(s)):
+                    continue  # off again the way it was corrected for: the update decides drift or not (one alarm per cause)
+                self._announce_h(t, s, th, sg, dec, events)
         if degraded:  # under a degradation no sensor gets a correction factor (its size rests on the signature)
             for s in sensors:
                 why = (f"{self._label(s)}: off beside a degraded {bg.targets[0].replace('_', ' ')}: no correction "
@@ -988,18 +994,6 @@ class EngineDiagnostics:
             return
         if self._blocked(t, sensor, events):
             return
-        drift = self._drifting.get(sensor)
-        if drift is not None and drift["updates"] >= self.config.drift_max_updates:
-            note = f"drift-held:{sensor}"
-            if note not in self._ep.notices and not drift.get("held_told"):
-                drift["held_told"] = True
-                self._ep.notices.add(note)
-                cf = self.correction_factors.get(sensor, 1.0)
-                self._emit(events, t, "UDS", "notice", sensor, "alarm",
-                           f"{self._label(sensor)}: still drifting after {drift['updates']} factor updates: factor held at "
-                           f"{cf:.4f}, no further automatic correction; {self.knowledge.maintenance(sensor)} now",
-                           message=True)
-            return
         if correction == "impose_ewg" and self._mode == 2:
             target = float(self._ref[self.index["waste_gate_opening"]])
             if not math.isfinite(target):
@@ -1069,7 +1063,7 @@ class EngineDiagnostics:
         for rec in self._cf_info.get(sensor, {}).get("records", ()):
             rec.setdefault("withdrawn", t)
         self._forget_cf(sensor)
-        self._drifting.pop(sensor, None)
+        self._drift.forget(sensor)
         self.withdrawals.append({"time": t, "signal": sensor, "factor": old, "reason": why})
         if self._ewg_sensor == sensor and EWG in self.imposed:
             self._release(t, events, f"{self._label(sensor)}: correction withdrawn: EWG controller re-activated",
@@ -1083,36 +1077,6 @@ class EngineDiagnostics:
         self._cf_info.pop(sensor, None)
         self._cf_hist.pop(sensor, None)
         self._err_hist.pop(sensor, None)
-
-    def _is_drift(self, sensor: str, theta: float) -> bool:
-        """True when ``sensor`` carries a factor and its corrected reading is off again the same way (its error grows)."""
-        hist = self._err_hist.get(sensor)
-        if not hist or sensor not in self.correction_factors:
-            return False
-        return theta * hist[-1][1] > 0.0
-
-    def _announce_drift(self, t: float, sensor: str, theta: float, sigma: float, events) -> None:
-        """One detection of kind ``drift`` for a sensor whose error keeps growing (a sensor that will not hold still)."""
-        hist = self._err_hist[sensor]
-        t0, e0 = hist[0]
-        e_now = (1.0 + theta) / self.correction_factors[sensor] - 1.0  # the raw reading's error now
-        rate = (e_now - e0) / (t - t0) if t > t0 else math.nan
-        self._drifting[sensor] = {"time": t, "rate": rate, "updates": 0}
-        key = sensor
-        eff = next((x for x in self.knowledge.for_mode(self._mode or 1) if x.sensor == sensor), None)
-        if eff is not None and eff.key in self.index:
-            key = eff.key
-        dev = float(self._rd[self.index[key]]) if key in self.index else theta
-        self.detections.append({"time": t, "signal": sensor, "classification": "sensor_abnormality", "kind": "drift",
-                                "deviation": dev if math.isfinite(dev) else theta, "key_parameter": key,
-                                "estimated_error": e_now, "estimated_error_sigma": sigma, "drift_rate": rate})
-        n = self.config.drift_max_updates
-        self._emit(events, t, "EDS", "detection", sensor, "alarm",
-                   f"{self._label(sensor)} drifting: its reading error grew from {_pct(e0)} ({t0:.0f} s) to {_pct(e_now)} "
-                   f"({rate * 6000.0:+.2f} %/min): a sensor fault that will not hold still; the correction factor is "
-                   f"updated at most {n} more time{'s' if n != 1 else ''}; recalibrate or replace: "
-                   f"{self.knowledge.maintenance(sensor)}", message=True, classification="sensor_abnormality",
-                   deviation=dev, failure="drift")
 
     def _imposing_step(self, t: float, events) -> None:
         """Paper U-2 (b)-(c): with the EWG held at its reference the boost reading reveals its error.
@@ -1225,7 +1189,7 @@ class EngineDiagnostics:
             why = f"actuator not following its command ({', '.join(bad)}): no sensor correction while it lasts"
         elif self._extrapolated and not self.config.act_when_extrapolated:
             why = "operating conditions outside the DD model's training range: no correction"
-        elif ep.actions.get(sensor, 0) >= self.config.max_actions_per_sensor:
+        elif ep.actions.get(sensor, 0) >= self.config.max_actions_per_sensor and not self._drift.drifting(sensor):
             why = (f"{self._label(sensor)}: {ep.actions[sensor]} corrections already this episode; no more: "
                    f"{self.knowledge.maintenance(sensor)}")
         if why is not None:
@@ -1287,6 +1251,8 @@ class EngineDiagnostics:
                            message=True, classification="sensor_failure", failure="not_following")
             return False
         total = self.correction_factors.get(sensor, 1.0) * cf
+        if math.isfinite(cf) and not self._drift_before_update(t, sensor, cf, sigma, events):
+            return False  # a drift past its limit: failed, never a correction factor
         if not (math.isfinite(cf) and abs(cf - 1.0) <= self.config.max_deviation
                 and abs(total - 1.0) <= self.config.max_deviation):
             why = (f"{self._label(sensor)}: error too large for an automatic correction (CF {cf:.4g}): "
@@ -1307,11 +1273,7 @@ class EngineDiagnostics:
         info["records"].append(rec)
         self._cf_hist[sensor] = []
         self._err_hist.setdefault(sensor, []).append((t, 1.0 / total - 1.0))
-        drift = self._drifting.get(sensor)
-        if drift is not None:
-            drift["updates"] += 1
-            rec["drift_update"] = drift["updates"]
-            note += f" (drift update {drift['updates']} of at most {self.config.drift_max_updates})"
+        note += self._drift_after_update(t, sensor, rec, events)
         unc = f" +- {sigma:.4f}" if math.isfinite(sigma) else ""
         self._emit(events, t, "UDS", "correction", sensor, "info",
                    f"correction applied to the {self._label(sensor)}: CF {cf:.4f}{unc} (total {total:.4f}){note}",

@@ -235,6 +235,10 @@ class UnifiedDigitalSystem:
         #: A new correction factor is ramped in over this time [s], so that the ECS sees no step.
         self.cf_ramp = cf_ramp
         self._cf_state: dict[str, tuple[float, float, float]] = {}
+        #: A change of a factor in force by at most this (relative) acts at once, without the ramp: the
+        #: EDS cycle's step of a factor following a drift (0.1 %/s x 0.1 s = 1e-4; 10x that margin).
+        self.cf_follow_step = 1e-3
+        self._drift_failures_seen = 0
         self.mode_changes: list[dict] = []
         self.imposed_log: list[dict] = []
         self._imposed_last: dict[str, float] = {}
@@ -323,7 +327,10 @@ class UnifiedDigitalSystem:
         st = self._cf_state.get(sensor)
         if st is None or st[1] != target:
             now = self._factor_now(t, st) if st is not None else 1.0
-            st = (now, target, t)
+            # a factor following a drift line moves by a few 1e-5 per EDS cycle: no step for the ECS to be
+            # spared, it acts at once (a ramp restarted every cycle would make it lag the drift)
+            small = st is not None and abs(target / now - 1.0) <= self.cf_follow_step
+            st = (target if small else now, target, t)
             self._cf_state[sensor] = st
         return self._factor_now(t, st)
 
@@ -622,7 +629,27 @@ class UnifiedDigitalSystem:
         if self.eds.imposed != self._imposed_last:
             self.imposed_log += imposition_changes(t, self._imposed_last, self.eds.imposed)
             self._imposed_last = dict(self.eds.imposed)
+        self._drift_failed_sensors(t)
         self._correct(t)  # a new correction factor acts from this step on
+
+    def _drift_failed_sensors(self, t: float) -> None:
+        """A control sensor the EDS declared failed for its drift runs on its substitute from now on
+        (engine speed: the independent pickups' vote; boost: the expected value), never on a factor."""
+        got = getattr(self.eds, "drift_failures", ())
+        for f in got[self._drift_failures_seen:]:
+            new = self.supervisor.declare_failed(t, f["signal"], "drift", f["error"],
+                                                 f"accumulated drift {f['error'] * 100:+.2f} % past "
+                                                 f"{f['limit'] * 100:.0f} % (EDS)")
+            if new is None:
+                continue
+            sub = ("the 2-of-3 vote of the independent speed pickups" if new.signal == "engine_speed"
+                   else "the expected charge air pressure (DD reference)")
+            msg = (f"{new.signal}: control sensor failed by its drift ({new.detail}): the ECS runs on {sub}, "
+                   "no correction factor")
+            self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": new.signal, "severity": "alarm",
+                        "message": msg, "failure": "drift"})
+            self._ams_external(t, f"{new.signal}_sensor_failure", new.signal, "alarm", msg)
+        self._drift_failures_seen = len(got)
 
     def _step(self, k: int, steps: int, bar) -> bool:
         """One control step ``k``; False after the last record."""
@@ -749,6 +776,9 @@ class UnifiedDigitalSystem:
             d["messages"] = list(self.eds.messages)
             d["final_reference"] = {k: float(v) for k, v in self.eds.reference.items() if k in MONITORED}
             d["correction_factors"] = dict(self.eds.correction_factors)
+            if hasattr(self.eds, "drift_summary"):
+                # per sensor found drifting: rate, state (tracking / held / stopped / failed), errors
+                d["drifts"] = self.eds.drift_summary()
             if getattr(self.eds, "health", None) is not None:
                 # the EDS's estimated health index per component (dftwin.eds.health): a trend before an alarm
                 d["degradations_estimated"] = self.eds.health.summary()
