@@ -239,6 +239,7 @@ class UnifiedDigitalSystem:
         #: EDS cycle's step of a factor following a drift (0.1 %/s x 0.1 s = 1e-4; 10x that margin).
         self.cf_follow_step = 1e-3
         self._drift_failures_seen = 0
+        self._drift_substituted: list[str] = []  # monitoring sensors failed by their drift (DD reference stands in)
         self.mode_changes: list[dict] = []
         self.imposed_log: list[dict] = []
         self._imposed_last: dict[str, float] = {}
@@ -263,7 +264,7 @@ class UnifiedDigitalSystem:
         self.loop_detections: list[dict] = []
         self._ramping = False
         self._hunting_warned = False
-        self._boost_ewg_hold: float | None = None
+        self._boost_ewg_hold: float | tuple | None = None  # the EWG map (or held opening) of a failed boost
         self._rec = None
 
     # ------------------------------------------------------------------ one step
@@ -300,13 +301,28 @@ class UnifiedDigitalSystem:
 
     def _ewg_fallback(self) -> float:
         """EWG opening [%] with a failed boost sensor (gas mode): the DD reference opening when the EDS
-        runs, else the opening held at the failure (the scheduled opening of the last healthy control)."""
+        runs, else the healthy engine's settled opening at the load it takes (the open-loop EWG map).
+
+        Not the opening held at the failure: a reading that failed low (frozen, drifting) has driven the
+        EWG shut before it was found, and a shut EWG raises the exhaust back pressure; the engine then
+        needs more fuel than the air-fuel limiter allows at the substitute boost and stays slow. The map
+        is the twin's own warm-start table (settled healthy engine over load, default conditions,
+        :mod:`dftwin.uds.warm_start`), what an engine maker's ECS carries as the EWG feed-forward."""
         if self.eds is not None and self.eds.reference:
             ref = float(self.eds.reference.get("waste_gate_opening", math.nan))
             if math.isfinite(ref):
                 return ref
         if self._boost_ewg_hold is None:
-            self._boost_ewg_hold = float(self.twin._xs[EWG])
+            from .warm_start import TABLE_LOADS, _table
+
+            try:
+                row = np.asarray(_table(self.twin)["gas"][EWG], dtype=float)
+                self._boost_ewg_hold = (TABLE_LOADS, row) if np.all(np.isfinite(row)) else float(self.twin._xs[EWG])
+            except Exception:  # noqa: BLE001 - no table: the opening held at the failure
+                self._boost_ewg_hold = float(self.twin._xs[EWG])
+        if isinstance(self._boost_ewg_hold, tuple):
+            loads, row = self._boost_ewg_hold
+            return float(np.interp(float(self.twin.load[0]), loads, row))
         return self._boost_ewg_hold
 
     def _transfer_to_diesel(self, t: float, reason: str, rec) -> None:
@@ -357,6 +373,13 @@ class UnifiedDigitalSystem:
                 corrected[s] = self.measured[s] * self._factor(t, s, f)
         # a failed control sensor: the ECS receives the substitute, whatever correction factor the EDS holds
         corrected.update(subs)
+        if self._drift_substituted and self.eds is not None:
+            # a monitoring sensor failed by its drift: its DD reference stands in (as the boost's does), never a CF
+            ref = self.eds.reference
+            for s in self._drift_substituted:
+                v = float(ref.get(s, math.nan)) if ref else math.nan
+                if math.isfinite(v):
+                    corrected[s] = v
         self.corrected = corrected
 
     def _calculated(self, readings: dict, out: dict) -> dict:
@@ -612,7 +635,7 @@ class UnifiedDigitalSystem:
         EDS knows its status, else NaN (the EDS excludes NaN readings)."""
         view = self._calculated(self.corrected, out)
         tell = hasattr(self.eds, "set_sensor_status")
-        for s in self.supervisor.substitutes:
+        for s in (*self.supervisor.substitutes, *self._drift_substituted):
             view[s] = self.measured[s] if tell else math.nan
         return view
 
@@ -641,6 +664,12 @@ class UnifiedDigitalSystem:
                                                  f"accumulated drift {f['error'] * 100:+.2f} % past "
                                                  f"{f['limit'] * 100:.0f} % (EDS)")
             if new is None:
+                if f["signal"] not in self.supervisor.checks and f["signal"] not in self._drift_substituted:
+                    self._drift_substituted.append(f["signal"])
+                    self._emit({"time": t, "source": "UDS", "kind": "substitute", "signal": f["signal"],
+                                "severity": "alarm", "failure": "drift",
+                                "message": f"{f['signal']}: failed by its drift: its DD reference value is shown in its "
+                                           "place (substitute), no correction factor; the AMS keeps its raw reading"})
                 continue
             sub = ("the 2-of-3 vote of the independent speed pickups" if new.signal == "engine_speed"
                    else "the expected charge air pressure (DD reference)")
