@@ -150,11 +150,11 @@ def test_frozen_boost_with_noise_on_top_is_found_when_the_load_moves(mode):
         assert abs(df["engine_speed"].iloc[-50:].mean() / 514.0 - 1.0) < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open: in gas mode the air-fuel limiter (ecs.toml, lambda floor 1.35) reads the frozen low boost and "
-    "holds the engine ~5 % slow until the failure is found (~88 s); on the substitute (the expected boost) "
-    "it comes back only to ~506 rpm (-1.5 %) by 160 s with the EWG still shut"))
 def test_engine_back_at_speed_after_a_frozen_boost_in_gas():
+    """Gas mode, boost frozen low, no EDS: the air-fuel limiter holds the engine slow until the failure is found;
+    on the substitute the EWG goes to the healthy engine's settled opening at the load (not the opening the
+    frozen-low reading drove shut: a shut EWG raises the back pressure and the limiter then holds the engine
+    ~1.5 % slow), and the engine is back at its speed."""
     res = _run("gas", 60.0, [FaultSpec("charge_air_pressure", "stuck", None, 10.0),
                              FaultSpec("charge_air_pressure", "noise", 0.012, 0.0)],
                duration=160.0, steps=[LoadStep(20.0, 90.0)])
