@@ -45,8 +45,8 @@ from .failures import (
     ActuatorMonitor,
     SensorFailureDetector,
 )
-from .hypotheses import EvidenceTrend, decide, load_hypothesis_config
 from .drift_correction import DriftCorrection
+from .hypotheses import EvidenceTrend, decide, load_hypothesis_config, signature_validated
 from .health import HealthTracker
 from .isolation import is_mechanical
 from .lag import LagMonitor
@@ -62,6 +62,7 @@ from .state import (
     judgement_target,
     judgement_trigger,
 )
+from .low_load import load_onset_covariances, onset_terms
 from .steady import SteadyDetector
 
 #: The EWG actuator the UDS can impose.
@@ -197,9 +198,16 @@ class EngineDiagnostics(DriftCorrection):
         # last stretch of the window only (the log path: the online window's time span); default: the window
         self._settle_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get("settle_window",
                                                                                     cfg.steady_window)) / cyc)))
+        # optional [steady] unsettled_window [s]: the span of the unsettled-operation term of the residual covariance
+        # (the RD's change between the first and the last third); default: settle_window. The log path sets it to
+        # the whole window: a factor is the window mean's, so its uncertainty is the change over that window
+        self._unsettled_cycles = max(1, min(k, round(float(cfg.raw.get("steady", {}).get(
+            "unsettled_window", cfg.raw.get("steady", {}).get("settle_window", cfg.steady_window))) / cyc)))
         self._steady = SteadyDetector(ks, spreads, cfg.load_tolerance, cfg.steady_keys,
                                       [cfg.steady_scale.get(key, 0.0) for key in cfg.steady_keys])
         self._rdbuf = RingBuffer(k, n, float, np.nan)  # RD over the steady window (settling test)
+        # the reference's measured error covariance in the scavenge-onset band (eds/low_load.py)
+        self._onsets = load_onset_covariances(cfg.raw, model, cfg.where)
         self._fail = SensorFailureDetector(self.names, cfg)
         #: (parameter index, actuator) of the position feedbacks (eds.toml [failure] position_feedback)
         self._position_idx = [(self.index[p], a) for p, a in
@@ -674,10 +682,12 @@ class EngineDiagnostics(DriftCorrection):
         cov_noise = np.where(same, g[:, None] * g[None, :], 0.0)
         # (b) the reference's own error here
         ms = self._model_sigma(set_key)[act]
+        ms, cov_onset = onset_terms(self._onsets, 1 if set_key == "diesel" else 2, float(self._steady.load),
+                                    [self.names[i] for i in act], ms, hc.model_sigma_floor)
         # (c) unsettled operation: change of the window RD from its first to its last third
         # from the raw readings, less what their noise alone moves the two thirds' means (3 sigma)
-        short = self._settle_cycles < order.shape[0]  # [steady] settle_window (the log path)
-        so = order[-self._settle_cycles:] if short else order
+        short = self._unsettled_cycles < order.shape[0]  # [steady] unsettled_window / settle_window (the log path)
+        so = order[-self._unsettled_cycles:] if short else order
         m = max(1, so.shape[0] // 3)
         with np.errstate(all="ignore"):
             drift = np.abs(so[-m:, act].mean(axis=0) - so[:m, act].mean(axis=0)) / np.abs(ref)
@@ -698,6 +708,9 @@ class EngineDiagnostics(DriftCorrection):
         uns = hc.unsettled_factor * np.where(np.isfinite(drift), drift, 0.0)
         cov = cov_noise + np.diag(ms**2 + uns**2)
         cov_ref = cov_noise + np.diag((hc.kappa * ms) ** 2 + uns**2)
+        if cov_onset is not None:
+            cov = cov + cov_onset
+            cov_ref = cov_ref + hc.kappa**2 * cov_onset
         try:
             chol = np.linalg.cholesky(cov)
             chol_ref = np.linalg.cholesky(cov_ref)
@@ -747,8 +760,11 @@ class EngineDiagnostics(DriftCorrection):
         if got is None:
             return None, None
         act, r, chol, ref, hyps, pairs = got
+        val = getattr(self, "_sig_valid", None)  # a background degradation validated here (hypotheses.signature_validated)
+        validated = dict([val[1]]) if val is not None and val[0] == (self._steady.demand_since, set_key) else None
         return decide(r, chol, hyps, self.hcfg.priors, self.hcfg, reference=ref, full=full, pairs=pairs,
-                      mode=set_key, corrected=tuple(self.correction_factors)), act
+                      mode=set_key, corrected=tuple(self.correction_factors),
+                      params=tuple(self.names[i] for i in act), validated=validated), act
 
     def _hypothesis_step(self, t: float, events) -> None:
         """Detection, isolation and action from the competing hypotheses (docs/eds.md)."""
@@ -783,6 +799,12 @@ class EngineDiagnostics(DriftCorrection):
         if self._det_since is None:
             self._det_since = t
         self._evidence.observe(t, dec.j_healthy)
+        v = signature_validated(dec, hc)
+        if v is not None and not self._evidence.growing(t, self._det_since):
+            # one degradation alone explains the settled residuals at this demand: its signature's mismatch
+            # here is measured (docs/eds.md "A sensor fault beside a degradation"), a later sensor fault
+            # cannot hide in its signature error
+            self._sig_valid = ((self._steady.demand_since, mode_name), v)
         best = dec.best
         for f in (best, getattr(dec, "background", None)):  # the estimated health index (eds/health.py)
             if f is not None and f.kind == "degradation" and f.theta and dec.consistent:
@@ -1124,7 +1146,11 @@ class EngineDiagnostics(DriftCorrection):
                                      f"(J {dec.j_healthy:.1f} <= {dec.threshold:.1f}): not faulty; EWG controller re-activated",
                           "ewg_reads_correctly")
             self._after_action(t)
-        elif t - self._last_action > self.hcfg.persistence + 2.0 * self.config.steady_window + self.action_interval:
+        elif t - self._last_action > max(self.hcfg.persistence + 2.0 * self.config.steady_window + self.action_interval,
+                                         self.hcfg.settle_after_load_change.get("gas", 0.0)):
+            # (the EWG stepped from the faulty loop's opening to the reference one moves the turbocharger and the
+            # exhaust temperatures as a load change does: at 10-15 % gas load they are still 1 % off 13 s after it,
+            # C2026-0644; the test waits as long as the judgement after a load change does)
             self._ep.excluded.add(sensor)
             self._release(t, events, f"{label}: the deviation at the reference EWG opening is not explained by the "
                                      "boost sensor alone: no correction; EWG controller re-activated", "ewg_not_explained")
