@@ -235,6 +235,11 @@ class UnifiedDigitalSystem:
         #: A new correction factor is ramped in over this time [s], so that the ECS sees no step.
         self.cf_ramp = cf_ramp
         self._cf_state: dict[str, tuple[float, float, float]] = {}
+        #: A change of a factor in force by at most this (relative) acts at once, without the ramp: the
+        #: EDS cycle's step of a factor following a drift (0.1 %/s x 0.1 s = 1e-4; 10x that margin).
+        self.cf_follow_step = 1e-3
+        self._drift_failures_seen = 0
+        self._drift_substituted: list[str] = []  # monitoring sensors failed by their drift (DD reference stands in)
         self.mode_changes: list[dict] = []
         self.imposed_log: list[dict] = []
         self._imposed_last: dict[str, float] = {}
@@ -259,7 +264,7 @@ class UnifiedDigitalSystem:
         self.loop_detections: list[dict] = []
         self._ramping = False
         self._hunting_warned = False
-        self._boost_ewg_hold: float | None = None
+        self._boost_ewg_hold: float | tuple | None = None  # the EWG map (or held opening) of a failed boost
         self._rec = None
 
     # ------------------------------------------------------------------ one step
@@ -296,13 +301,28 @@ class UnifiedDigitalSystem:
 
     def _ewg_fallback(self) -> float:
         """EWG opening [%] with a failed boost sensor (gas mode): the DD reference opening when the EDS
-        runs, else the opening held at the failure (the scheduled opening of the last healthy control)."""
+        runs, else the healthy engine's settled opening at the load it takes (the open-loop EWG map).
+
+        Not the opening held at the failure: a reading that failed low (frozen, drifting) has driven the
+        EWG shut before it was found, and a shut EWG raises the exhaust back pressure; the engine then
+        needs more fuel than the air-fuel limiter allows at the substitute boost and stays slow. The map
+        is the twin's own warm-start table (settled healthy engine over load, default conditions,
+        :mod:`dftwin.uds.warm_start`), what an engine maker's ECS carries as the EWG feed-forward."""
         if self.eds is not None and self.eds.reference:
             ref = float(self.eds.reference.get("waste_gate_opening", math.nan))
             if math.isfinite(ref):
                 return ref
         if self._boost_ewg_hold is None:
-            self._boost_ewg_hold = float(self.twin._xs[EWG])
+            from .warm_start import TABLE_LOADS, _table
+
+            try:
+                row = np.asarray(_table(self.twin)["gas"][EWG], dtype=float)
+                self._boost_ewg_hold = (TABLE_LOADS, row) if np.all(np.isfinite(row)) else float(self.twin._xs[EWG])
+            except Exception:  # noqa: BLE001 - no table: the opening held at the failure
+                self._boost_ewg_hold = float(self.twin._xs[EWG])
+        if isinstance(self._boost_ewg_hold, tuple):
+            loads, row = self._boost_ewg_hold
+            return float(np.interp(float(self.twin.load[0]), loads, row))
         return self._boost_ewg_hold
 
     def _transfer_to_diesel(self, t: float, reason: str, rec) -> None:
@@ -323,7 +343,10 @@ class UnifiedDigitalSystem:
         st = self._cf_state.get(sensor)
         if st is None or st[1] != target:
             now = self._factor_now(t, st) if st is not None else 1.0
-            st = (now, target, t)
+            # a factor following a drift line moves by a few 1e-5 per EDS cycle: no step for the ECS to be
+            # spared, it acts at once (a ramp restarted every cycle would make it lag the drift)
+            small = st is not None and abs(target / now - 1.0) <= self.cf_follow_step
+            st = (target if small else now, target, t)
             self._cf_state[sensor] = st
         return self._factor_now(t, st)
 
@@ -350,6 +373,13 @@ class UnifiedDigitalSystem:
                 corrected[s] = self.measured[s] * self._factor(t, s, f)
         # a failed control sensor: the ECS receives the substitute, whatever correction factor the EDS holds
         corrected.update(subs)
+        if self._drift_substituted and self.eds is not None:
+            # a monitoring sensor failed by its drift: its DD reference stands in (as the boost's does), never a CF
+            ref = self.eds.reference
+            for s in self._drift_substituted:
+                v = float(ref.get(s, math.nan)) if ref else math.nan
+                if math.isfinite(v):
+                    corrected[s] = v
         self.corrected = corrected
 
     def _calculated(self, readings: dict, out: dict) -> dict:
@@ -605,7 +635,7 @@ class UnifiedDigitalSystem:
         EDS knows its status, else NaN (the EDS excludes NaN readings)."""
         view = self._calculated(self.corrected, out)
         tell = hasattr(self.eds, "set_sensor_status")
-        for s in self.supervisor.substitutes:
+        for s in (*self.supervisor.substitutes, *self._drift_substituted):
             view[s] = self.measured[s] if tell else math.nan
         return view
 
@@ -622,7 +652,33 @@ class UnifiedDigitalSystem:
         if self.eds.imposed != self._imposed_last:
             self.imposed_log += imposition_changes(t, self._imposed_last, self.eds.imposed)
             self._imposed_last = dict(self.eds.imposed)
+        self._drift_failed_sensors(t)
         self._correct(t)  # a new correction factor acts from this step on
+
+    def _drift_failed_sensors(self, t: float) -> None:
+        """A control sensor the EDS declared failed for its drift runs on its substitute from now on
+        (engine speed: the independent pickups' vote; boost: the expected value), never on a factor."""
+        got = getattr(self.eds, "drift_failures", ())
+        for f in got[self._drift_failures_seen:]:
+            new = self.supervisor.declare_failed(t, f["signal"], "drift", f["error"],
+                                                 f"accumulated drift {f['error'] * 100:+.2f} % past "
+                                                 f"{f['limit'] * 100:.0f} % (EDS)")
+            if new is None:
+                if f["signal"] not in self.supervisor.checks and f["signal"] not in self._drift_substituted:
+                    self._drift_substituted.append(f["signal"])
+                    self._emit({"time": t, "source": "UDS", "kind": "substitute", "signal": f["signal"],
+                                "severity": "alarm", "failure": "drift",
+                                "message": f"{f['signal']}: failed by its drift: its DD reference value is shown in its "
+                                           "place (substitute), no correction factor; the AMS keeps its raw reading"})
+                continue
+            sub = ("the 2-of-3 vote of the independent speed pickups" if new.signal == "engine_speed"
+                   else "the expected charge air pressure (DD reference)")
+            msg = (f"{new.signal}: control sensor failed by its drift ({new.detail}): the ECS runs on {sub}, "
+                   "no correction factor")
+            self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": new.signal, "severity": "alarm",
+                        "message": msg, "failure": "drift"})
+            self._ams_external(t, f"{new.signal}_sensor_failure", new.signal, "alarm", msg)
+        self._drift_failures_seen = len(got)
 
     def _step(self, k: int, steps: int, bar) -> bool:
         """One control step ``k``; False after the last record."""
@@ -749,6 +805,9 @@ class UnifiedDigitalSystem:
             d["messages"] = list(self.eds.messages)
             d["final_reference"] = {k: float(v) for k, v in self.eds.reference.items() if k in MONITORED}
             d["correction_factors"] = dict(self.eds.correction_factors)
+            if hasattr(self.eds, "drift_summary"):
+                # per sensor found drifting: rate, state (tracking / held / stopped / failed), errors
+                d["drifts"] = self.eds.drift_summary()
             if getattr(self.eds, "health", None) is not None:
                 # the EDS's estimated health index per component (dftwin.eds.health): a trend before an alarm
                 d["degradations_estimated"] = self.eds.health.summary()
