@@ -102,9 +102,13 @@ def test_example_outcome_through_the_loop(path, model):
         true, raw, corrected = s["final"][sig], s["final_measured"][sig], s["final_corrected"][sig]
         if sig in s.get("correction_factors", {}):
             assert abs(corrected - true) < abs(raw - true), (sig, true, raw, corrected)
-        else:  # withdrawn (the fault went away): no factor left moving the reading
-            assert [c for c in corrections if c["signal"] == sig][-1].get("withdrawn") is not None
-            assert corrected == pytest.approx(raw, rel=1e-9), (sig, raw, corrected)
+        else:  # withdrawn (the fault went away) or removed (the sensor failed): no factor left moving the reading
+            last = [c for c in corrections if c["signal"] == sig][-1]
+            if last.get("removed") is not None:  # failed: the loop shows its substitute, closer to the truth
+                assert abs(corrected - true) < abs(raw - true), (sig, true, raw, corrected)
+            else:
+                assert last.get("withdrawn") is not None, last
+                assert corrected == pytest.approx(raw, rel=1e-9), (sig, raw, corrected)
 
     alarms = {a["signal"] for a in s.get("alarms", [])}
     assert alarms == set(_items(exp["alarms"])), s.get("alarms")

@@ -105,6 +105,9 @@ class EdsConfig:
     #: [steady] noise_z: the spread test allows a key's window range up to this many standard deviations
     #: of its moving-averaged transmitter noise (0: off); folded into ``steady_scale``
     steady_noise_z: float = 0.0
+    #: ``[steady.scale]`` as written, before the noise fold (a log's own steady-window test uses these:
+    #: the noise scale belongs to the EDS gate's 1 s means, not to a trainer's trend test)
+    steady_scale_table: dict = field(default_factory=dict)
 
 
 def _num(d: Mapping, key: str, where: str, lo: float = -math.inf, hi: float = math.inf, *, positive: bool = False) -> float:
@@ -226,6 +229,7 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         if name not in keys:
             raise _fail(sw, f"scale.{name}", "not one of the steady keys", ", ".join(keys))
         scale[name] = _num({name: v}, name, f"{sw} scale", 0.0)
+    scale_table = dict(scale)
     noise_z = _num(st, "noise_z", sw, 0.0, 100.0) if "noise_z" in st else 0.0
     if noise_z > 0.0:
         avg = _num(raw, "average_window", where, 0.0)
@@ -248,7 +252,7 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         zone_overrides=zone_over, inactive=inactive,
         default_floor=_num(exc, "default_floor", ew, 0.0), floor=floor,
         steady_window=_num(st, "window", sw, 0.0), steady_spread=_num(st, "spread", sw, positive=True),
-        steady_spread_overrides=spread_over, steady_scale=scale,
+        steady_spread_overrides=spread_over, steady_scale=scale, steady_scale_table=scale_table,
         settle_fraction=_num(stl, "settle_fraction", f"{sw} settling", 0.0),
         settle_band=_num(stl, "settle_band", f"{sw} settling", 0.0),
         cf_settle_band=_num(stl, "cf_settle_band", f"{sw} settling", 0.0),

@@ -363,6 +363,9 @@ class EngineDiagnostics(DriftCorrection):
             old = self.correction_factors.pop(signal)
             self._ep.corrected.pop(signal, None)
             self._corrections_removed(t, signal)
+            for rec in self._cf_info.get(signal, {}).get("records", ()):
+                rec.setdefault("removed", t)  # summary.json corrections: when and why the factor went
+                rec.setdefault("removed_reason", why)
             self._forget_cf(signal)
             self.messages.append({"time": t, "severity": "warning",
                                   "text": f"{self._label(signal)}: correction factor {old:.4f} removed ({why})"})

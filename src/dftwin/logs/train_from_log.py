@@ -97,7 +97,7 @@ def steady_windows(aligned: AlignedLog, tagmap: TagMap, *, window: float, settle
         # a trend, not the noise: the means of the first and the last third of the window
         for c in keys:
             x = vals[c][w]
-            scale = max(abs(float(x.mean())), cfg.steady_scale.get(c, 0.0))
+            scale = max(abs(float(x.mean())), cfg.steady_scale_table.get(c, 0.0))
             if scale > 0 and abs(float(x[-third:].mean() - x[:third].mean())) / scale > thr[c]:
                 return True
         return False
