@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
@@ -127,7 +126,7 @@ def test_an_offset_after_a_load_change_is_updated_but_not_called_a_drift():
     eng.run(eds, 0, 10)
     size = {100.0: 0.03, 60.0: 0.05}
     _run_with(eng, eds, 10, 50, lambda t: {s: size[eng.load]}, at={})
-    ev = _run_with(eng, eds, 50, 140, lambda t: {s: size[eng.load]}, at={60.0: lambda e: setattr(e, "load", 60.0)})
+    _run_with(eng, eds, 50, 140, lambda t: {s: size[eng.load]}, at={60.0: lambda e: setattr(e, "load", 60.0)})
     assert not [d for d in eds.detections if d.get("kind") == "drift"]
     assert not [d for d in eds.detections if d["classification"] == "sensor_failure"]
     assert abs((1.0 + 0.05) * eds.correction_factors[s] - 1.0) < 0.01

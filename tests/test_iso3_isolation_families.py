@@ -14,7 +14,6 @@ the sensor hypotheses"):
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

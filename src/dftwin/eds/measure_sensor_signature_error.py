@@ -25,7 +25,6 @@ parameters a signature predicts near zero but the engine moves off the grid.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
@@ -77,7 +76,7 @@ def measure(seed: int = 1, max_time: float = 400.0, verbose: bool = True) -> dic
     axis = list(MONITORED)
     sets = load_signature_doc(read_signatures("sensor"), axis, "data/signatures/sensor.json")
     vals: dict[str, dict[str, dict[str, list[float]]]] = {}
-    for j, (mode, load, cond, sens, z, ih) in enumerate(rows):
+    for j, (mode, load, cond, sens, _z, ih) in enumerate(rows):
         if sens is None or not ok[j] or not ok[ih]:
             continue
         healthy = _view(true, None, np.ones(tw.batch))[:, ih]

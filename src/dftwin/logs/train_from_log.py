@@ -248,7 +248,6 @@ def train_from_log(log: str | Path, tags: str | Path | TagMap, out: str | Path, 
     NoSteadyWindowError
         No steady window, or fewer than the trainer needs per mode.
     """
-    from ..ddmodel import train_ddmodel
     from ..ddmodel.dataset import MIN_ROWS_PER_MODE
 
     st = log_settings()["train"]
