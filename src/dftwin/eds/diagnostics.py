@@ -1146,11 +1146,11 @@ class EngineDiagnostics(DriftCorrection):
                                      f"(J {dec.j_healthy:.1f} <= {dec.threshold:.1f}): not faulty; EWG controller re-activated",
                           "ewg_reads_correctly")
             self._after_action(t)
-        elif t - self._last_action > max(self.hcfg.persistence + 2.0 * self.config.steady_window + self.action_interval,
-                                         self.hcfg.settle_after_load_change.get("gas", 0.0)):
-            # (the EWG stepped from the faulty loop's opening to the reference one moves the turbocharger and the
-            # exhaust temperatures as a load change does: at 10-15 % gas load they are still 1 % off 13 s after it,
-            # C2026-0644; the test waits as long as the judgement after a load change does)
+        elif t - self._last_action > self.hcfg.persistence + 2.0 * self.config.steady_window + self.action_interval:
+            # (a longer wait, as long as the judgement after a gas load change, let the low-load boost gain
+            # C2026-0644 be corrected, but it also let a boost reading delayed by 22 s catch up with the
+            # imposed opening and earn a wrong factor, C2027-0237 at 60 % gas load: withdrawn, a wrong
+            # correction is worse than none; tests/test_ewg_test_delay.py)
             self._ep.excluded.add(sensor)
             self._release(t, events, f"{label}: the deviation at the reference EWG opening is not explained by the "
                                      "boost sensor alone: no correction; EWG controller re-activated", "ewg_not_explained")
