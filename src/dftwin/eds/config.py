@@ -101,7 +101,6 @@ class EdsConfig:
     withdraw_step_min_z: float = 6.0
     withdraw_step_quiet: float = 0.25
     withdraw_fit_tolerance: float = 0.35
-    drift_max_updates: int = 2
     #: [steady] noise_z: the spread test allows a key's window range up to this many standard deviations
     #: of its moving-averaged transmitter noise (0: off); folded into ``steady_scale``
     steady_noise_z: float = 0.0
@@ -276,7 +275,6 @@ def load_eds_config(overrides: Mapping | None = None, path: str | Path | None = 
         withdraw_step_min_z=_num(co, "withdraw_step_min_z", cw, positive=True) if "withdraw_step_min_z" in co else 6.0,
         withdraw_step_quiet=_num(co, "withdraw_step_quiet", cw, 0.0, 1.0) if "withdraw_step_quiet" in co else 0.25,
         withdraw_fit_tolerance=_num(co, "withdraw_fit_tolerance", cw, 0.0, 1.0) if "withdraw_fit_tolerance" in co else 0.35,
-        drift_max_updates=int(_num(co, "drift_max_updates", cw, 0.0)) if "drift_max_updates" in co else 2,
         steady_noise_z=noise_z,
     )
 

@@ -313,10 +313,10 @@ class UnifiedDigitalSystem:
             if math.isfinite(ref):
                 return ref
         if self._boost_ewg_hold is None:
-            from .warm_start import TABLE_LOADS, _table
+            from .warm_start import TABLE_LOADS, settled_table
 
             try:
-                row = np.asarray(_table(self.twin)["gas"][EWG], dtype=float)
+                row = np.asarray(settled_table(self.twin)["gas"][EWG], dtype=float)
                 self._boost_ewg_hold = (TABLE_LOADS, row) if np.all(np.isfinite(row)) else float(self.twin._xs[EWG])
             except Exception:  # noqa: BLE001 - no table: the opening held at the failure
                 self._boost_ewg_hold = float(self.twin._xs[EWG])

@@ -140,6 +140,12 @@ def _table(template: EngineTwin) -> dict[str, np.ndarray]:
     return tab
 
 
+def settled_table(twin: EngineTwin) -> dict[str, np.ndarray]:
+    """The warm-start table of ``twin``'s engine: per mode, the settled healthy state over
+    :data:`TABLE_LOADS` (default conditions), built once and cached (memory, then disk)."""
+    return _table(twin)
+
+
 def warm_start(twin: EngineTwin) -> None:
     """Set every engine of ``twin`` to the settled table state at its mode and load."""
     tab = _table(twin)
