@@ -23,6 +23,26 @@ leaves at most ``max_ratio`` of the unshifted fit's residual, found on
 while the expected response moves by more than ``min_motion`` (standard
 deviation over the window, % of full scale): below it the delay is not
 observable from the position feedback.
+
+Lag check (``[actuator_watch.lag]``, the fuel actuators): the position's changes
+against the changes of the actuator's *expected healthy response* to its command
+(the command clipped to the stroke, through the actuator's first-order lag; the
+GAVs follow at once), not the raw command: a fast move the governor commands
+(the rack cut to 0 and back when the speed source is substituted) or a command
+beyond the stroke would otherwise read as a lag of a healthy actuator (campaign
+seed 2028 C2028-0504: a +32.9 % gain on the speed pickup, the rack ramped 0 ->
+54 % in 0.5 s behind its 0.05 s lag, "fuel_rack lag").
+
+Commanded moves (:meth:`ActuatorWatch.note_commanded_move`): while the ECS
+itself commands a large fuel move it knows the cause of (the speed source
+substituted, the limiter load share handing load to the PMS, a transfer of fuel
+mode), and for ``commanded_move_hold`` seconds after, the lag check does not
+judge and the governor's hunting is not blamed on the fuel actuator
+(:meth:`ActuatorWatch.commanded_move`): the speed swings of the recovery are the
+ECS's own doing (adversarial PF8-08: the EWG held open, gas trip, the diesel
+limiter share engaged, three speed reversals in 20 s, "fuel_rack hunting"). The
+command-following, response and delay checks keep judging (they compare the
+position with the actuator's own response to the command, whatever moves it).
 """
 
 from __future__ import annotations
@@ -100,6 +120,16 @@ class ActuatorWatch:
             self.lag_ratio = float(lag["ratio"])
             self.lag_moving = float(lag["moving"])
         self.lagging: dict[str, float] = {}
+        tcs = time_constants or {}
+        #: per fuel actuator: the discrete first-order factor of its healthy response (1: follows at once)
+        self._lag_a = {name: (1.0 - math.exp(-dt / float(tcs[name])) if tcs.get(name, 0.0) > 0.0 else 1.0)
+                       for name in self._lag}
+        self._lag_exp: dict[str, float] = {}
+        #: Commanded moves: judgement of the lag check and the hunting blame held until this time [s].
+        self.commanded_move_hold = float(config.get("commanded_move_hold", 0.0))
+        self._move_until = -math.inf
+        #: Why the last commanded move was noted (for messages).
+        self.commanded_move_why = ""
         #: Response check: the position against the actuator's own first-order response to its command.
         resp = config.get("response")
         self._response: dict[str, float] = {}
@@ -137,13 +167,55 @@ class ActuatorWatch:
             #: Last judgement per actuator: (lag [s], residual ratio [-], motion [% of full scale]).
             self.delay_last: dict[str, tuple[float, float, float]] = {}
 
-    def update_lag(self, pairs: dict[str, tuple[float, float]]) -> list[tuple[str, float]]:
-        """Lag check of the fuel actuators: does the position follow the command's changes?
+    def note_commanded_move(self, t: float, why: str) -> None:
+        """The ECS commands a fast fuel move whose cause it knows, now [s] (``why``: for messages).
+
+        Holds the lag check's judgement and the hunting blame until ``t + commanded_move_hold``
+        (module docstring); call again every step while the cause lasts (a limiter load share)."""
+        until = float(t) + self.commanded_move_hold
+        if until > self._move_until:
+            self._move_until = until
+            self.commanded_move_why = str(why)
+
+    def note_ecs_state(self, t: float, *, speed_substituted: bool, limiter_share: bool, gas_mode: bool) -> None:
+        """Note the commanded moves the ECS's own state shows, once per control step.
+
+        Parameters
+        ----------
+        t : float
+            Engine time [s].
+        speed_substituted : bool
+            The governor runs on the substitute of its failed speed pickup (noted when it starts: the
+            governor's fuel jumps from the failed reading's answer to the true speed's).
+        limiter_share : bool
+            The PMS load share carries the load while the governor sits on its fuel limiter (noted
+            every step while it lasts).
+        gas_mode : bool
+            The fuel mode (noted when it changes: a gas trip hands the load to the diesel rack at once).
+        """
+        prev = getattr(self, "_ecs_prev", None)
+        if prev is not None:
+            if speed_substituted and not prev[0]:
+                self.note_commanded_move(t, "the speed source substituted")
+            if gas_mode != prev[2]:
+                self.note_commanded_move(t, "the fuel mode transferred")
+        if limiter_share:
+            self.note_commanded_move(t, "the limiter load share engaged")
+        self._ecs_prev = (bool(speed_substituted), bool(limiter_share), bool(gas_mode))
+
+    def commanded_move(self, t: float) -> bool:
+        """True while a commanded move noted by :meth:`note_commanded_move` holds the judgement at ``t`` [s]."""
+        return float(t) < self._move_until
+
+    def update_lag(self, pairs: dict[str, tuple[float, float]], t: float | None = None) -> list[tuple[str, float]]:
+        """Lag check of the fuel actuators: does the position follow the changes of its expected response?
 
         Parameters
         ----------
         pairs : dict
             ``{name: (command, position)}`` [% of full scale], every control step.
+        t : float, optional
+            Engine time [s]; with it, no judgement while a commanded move holds (:meth:`commanded_move`).
 
         Returns
         -------
@@ -151,12 +223,20 @@ class ActuatorWatch:
             Newly lagging actuators and their ratio (see :class:`dftwin.control.hunting.LagMeter`).
         """
         new = []
+        held = t is not None and self.commanded_move(t)
         for name, meter in self._lag.items():
             if name in self.lagging or name not in pairs:
                 continue
             cmd, pos = pairs[name]
-            meter.update(pos, cmd)
-            if meter.spread() > self.lag_moving:
+            if not (math.isfinite(cmd) and math.isfinite(pos)):
+                self._lag_exp.pop(name, None)
+                continue
+            # the healthy actuator's response to the command: clipped to the stroke, through its own lag
+            x = self._lag_exp.get(name, pos)
+            x += (min(max(cmd, 0.0), 100.0) - x) * self._lag_a[name]
+            self._lag_exp[name] = x
+            meter.update(pos, x)
+            if not held and meter.spread() > self.lag_moving:
                 r, moving = meter.ratio()
                 if moving > self.lag_moving and r > self.lag_ratio:
                     self.lagging[name] = r

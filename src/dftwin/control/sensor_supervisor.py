@@ -91,6 +91,8 @@ class ControlSensorSupervisor:
         self._c_tau = float(tb["learn_time"])
         self._c_band = float(tb["plausible_band"])
         self._boost_c: float | None = None
+        #: A commanded transient is under way: the boost is judged against p0 + c N^2 (_transient_boost).
+        self._in_transient = False
         self.boost_substitute_source = ""
         self.failures: list[SensorFailure] = []
         self.substitutes: dict[str, float] = {}
@@ -132,6 +134,32 @@ class ControlSensorSupervisor:
         self.boost_substitute_source = "expected value"
         return expected
 
+    def _transient_boost(self, known: bool, tc: float, expected: float) -> float | None:
+        """The boost a commanded transient gives [bar], None outside one; NaN: no model (not judged).
+
+        A fuel move the ECS commands (the rack cut while the failed speed reading is substituted,
+        campaign seed 2028 C2028-0504: the engine fell to 300 rpm at 94 % load, the healthy boost
+        to 2.26 bar against 4.20 expected, "charge_air_pressure discrepancy") takes the engine far
+        from the operating point the expected boost describes. From the move until its turbocharger
+        relation ``p0 + c N^2`` (learned on the healthy reading before, frozen meanwhile) agrees with
+        the expected boost again within ``follow_settle_band`` (the engine has recovered), the
+        reading is judged against that relation: it follows the transient (C2028-0504: 2.12 bar
+        predicted at 9 330 rpm for 2.26 bar read), a frozen or failed reading departs from it.
+        """
+        if known:
+            self._in_transient = True
+        if not self._in_transient:
+            return None
+        if self._boost_c is None or not (math.isfinite(tc) and tc > 0.0):
+            sub = math.nan
+        else:
+            sub = self._p0 + self._boost_c * tc * tc
+        if not known and math.isfinite(sub) and math.isfinite(expected) and expected > 0.0 and \
+                abs(sub / expected - 1.0) <= self.checks[BOOST].follow_settle_band:
+            self._in_transient = False
+            return None
+        return sub
+
     def declare_failed(self, t: float, signal: str, kind: str, deviation: float, detail: str) -> SensorFailure | None:
         """Declare a control sensor failed on outside evidence (the EDS: a drift past its limit).
 
@@ -154,7 +182,8 @@ class ControlSensorSupervisor:
     # ------------------------------------------------------------------ update
     def update(self, t: float, measured: dict, true_speed: float, *, load: float, gas_mode: bool,
                speed_setpoint: float, boost_reference: float = math.nan, ewg: tuple[float, float] | None = None,
-               ewg_follows: bool = True, plant_normal: bool = True, fuel_limited: bool = False) -> list[SensorFailure]:
+               ewg_follows: bool = True, plant_normal: bool = True, fuel_limited: bool = False,
+               known_transient: bool = False) -> list[SensorFailure]:
         """Validate the control readings of one step.
 
         Parameters
@@ -186,6 +215,12 @@ class ControlSensorSupervisor:
             engine below its speed because of it is the boost reading's own doing (a reading
             frozen low starves the engine), so the boost is still judged against its expected
             value.
+        known_transient : bool
+            True while the ECS itself commands a fuel move it knows the cause of (the speed source
+            substituted, the limiter load share, a fuel-mode transfer;
+            :meth:`dftwin.control.actuator_watch.ActuatorWatch.commanded_move`): from then until the
+            engine is back where the expected boost describes it, the boost is judged against the
+            turbocharger-speed relation ``p0 + c N^2`` learned before (:meth:`_transient_boost`).
 
         Returns
         -------
@@ -231,7 +266,12 @@ class ControlSensorSupervisor:
         bc = self.checks[BOOST]
         # the expected boost holds only for an engine that runs at its speed and follows its commands
         normal = plant_normal and ok and (abs(vote / self.rated - 1.0) < 0.05 or fuel_limited)
-        kind = bc.update(t, b, exp, exp, normal and math.isfinite(exp) and exp > 0)
+        tc = measured.get("turbocharger_speed", math.nan)
+        judged = self._transient_boost(known_transient, tc, exp)
+        if judged is not None:  # a commanded transient: judged against what the turbocharger speed gives
+            kind = bc.update(t, b, judged, judged, plant_normal and ok and math.isfinite(judged) and judged > 0)
+        else:
+            kind = bc.update(t, b, exp, exp, normal and math.isfinite(exp) and exp > 0)
         if kind:
             new.append(SensorFailure(t, BOOST, kind, bc.deviation, bc.detail))
         if bc.failed is None and gas_mode and ewg is not None:
@@ -245,9 +285,8 @@ class ControlSensorSupervisor:
                              f"+-{self.ewg_hunt.amplitude:g} % in {self.ewg_hunt.window:g} s) with the EWG following "
                              "its command: the boost reading lags the engine")
                     new.append(SensorFailure(t, BOOST, "hunting", bc.deviation, bc.detail))
-        tc = measured.get("turbocharger_speed", math.nan)
         if bc.failed is None:
-            if normal and math.isfinite(b) and math.isfinite(tc) and tc > 0.0 and b > self._p0:
+            if normal and judged is None and math.isfinite(b) and math.isfinite(tc) and tc > 0.0 and b > self._p0:
                 c_now = (b - self._p0) / (tc * tc)
                 a = min(self.dt / self._c_tau, 1.0)
                 self._boost_c = c_now if self._boost_c is None else self._boost_c + a * (c_now - self._boost_c)

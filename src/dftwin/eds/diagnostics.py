@@ -542,6 +542,7 @@ class EngineDiagnostics(DriftCorrection):
             self._win.reset()
             self._rdbuf.reset()
         self._win.push(v)
+        self._noise_test.at(MODE_NAMES.get(mode_key), load)  # the healthy noise of this load (eds/noise_check.py)
         self._noise_test.push(v)
         self._cycles += 1
         if self._noise_enabled and self._cycles % 10 == 0:

@@ -56,7 +56,7 @@ from collections.abc import Sequence
 import numpy as np
 
 __all__ = ["NoiseVarianceTest", "clipped_moments", "KAPPA", "variance_factor", "upper_quantile",
-           "noise_test_from_config"]
+           "noise_test_from_config", "ProcessNoiseByLoad"]
 
 
 
@@ -192,10 +192,36 @@ class NoiseVarianceTest:
         self._n_pending = 0
         #: Reading -> the control sensor whose noise the loop turns into its real fluctuation.
         self.consequences: dict[str, str] = {}
+        #: The healthy noise over the operating range (:meth:`at`; None: ``sigma0`` everywhere).
+        self.process: ProcessNoiseByLoad | None = None
+        self._process_key: tuple | None = None
         #: Last statistic per parameter: the largest ratio of S to its threshold over the windows [-].
         self.ratio = np.zeros(n)
         #: Estimated noise std of the last test per parameter [signal unit] (from the window of the largest ratio).
         self.sigma = np.zeros(n)
+
+    def set_sigma0(self, sigma0) -> None:
+        """Healthy 1-sigma noise per parameter from now on [signal unit] (the tested set stays as built).
+
+        The residuals of the readings still pending (:meth:`push`: at most one block, ``block`` s)
+        and of every later reading are normalised by it; the sums of finished blocks keep theirs.
+        """
+        s0 = np.asarray(sigma0, float)[self._cols]
+        if not np.all(s0 > 0.0):
+            raise ValueError("noise test: sigma0 of a tested parameter must stay > 0")
+        gain = float(math.comb(2 * self.order, self.order))
+        self._inv_var = 1.0 / (gain * s0**2)
+
+    def at(self, mode: str | None, load: float) -> None:
+        """Follow the operating point: the healthy noise of ``process`` (a :class:`ProcessNoiseByLoad`) at ``mode``
+        (``"gas"``, ``"diesel"``) and ``load`` [% MCR]; nothing without ``process`` or a usable point."""
+        p = self.process
+        if p is None or mode is None or not math.isfinite(load):
+            return
+        key = p.key(mode, load)
+        if key != self._process_key:
+            self._process_key = key
+            self.set_sigma0(p.sigma0(mode, load))
 
     def consequence_of(self, name: str, noisy) -> bool:
         """True when the excess noise of ``name`` is the process's answer to a noisy control sensor.
@@ -332,6 +358,110 @@ class NoiseVarianceTest:
         return self._cols[ratio > 1.0]
 
 
+class ProcessNoiseByLoad:
+    """Healthy 1-sigma noise of each reading at an operating point: class noise and process fluctuation.
+
+    ``sigma0 = hypot(class, max(flat, envelope(mode, load)))`` [signal unit]: the transmitter's class
+    noise (``[residuals.noise]``) and the healthy process's own fast fluctuation at the cycle rate,
+    the larger of the flat figure (``[failure.noise.process_sigma]``, measured over healthy load
+    profiles of both modes) and the load table of the mode (``[failure.noise.process_sigma_by_load]``,
+    measured by ``python -m dftwin.eds.measure_process_noise``). The table is read as an upper
+    envelope: at ``load`` the largest figure of the grid loads within ``load_band`` of it and of the
+    two grid loads bracketing it (no dip between grid points; the band covers a load ramp, where the
+    air path lags the load, and conditions between the measured ones); outside the grid the end value.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The parameter axis.
+    class_sigma : sequence of float
+        Transmitter class noise per parameter [signal unit] (0: not tested).
+    flat : mapping
+        ``{name: sigma}`` [signal unit], every operating point.
+    loads : sequence of float
+        Grid loads of the tables [% MCR], increasing.
+    tables : mapping
+        ``{mode: {name: [sigma per grid load]}}`` [signal unit].
+    load_band : float
+        Half-width of the envelope band [% MCR].
+    """
+
+    def __init__(self, names, class_sigma, flat, loads=(), tables=None, load_band: float = 0.0) -> None:
+        self.names = tuple(names)
+        self.class_sigma = np.asarray(class_sigma, float)
+        self.flat = np.array([float(flat.get(nm, 0.0)) for nm in self.names])
+        self.loads = np.asarray(loads, float)
+        self.load_band = float(load_band)
+        self.tables = {}
+        for mode, tab in (tables or {}).items():
+            a = np.zeros((self.loads.size, len(self.names)))
+            for j, nm in enumerate(self.names):
+                if nm in tab:
+                    a[:, j] = np.asarray(tab[nm], float)
+            self.tables[str(mode)] = a
+        self._cache: dict[tuple, np.ndarray] = {}
+
+    def key(self, mode: str, load: float) -> tuple:
+        """The grid cell of ``(mode, load)`` whose envelope is the same everywhere inside (cache key)."""
+        if mode not in self.tables or not self.loads.size:
+            return (mode,)
+        # the envelope changes only where load +- band crosses a grid load or load crosses one
+        edges = np.concatenate((self.loads - self.load_band, self.loads, self.loads + self.load_band))
+        return (mode, int(np.searchsorted(np.sort(edges), load, side="right")))
+
+    def process(self, mode: str, load: float) -> np.ndarray:
+        """Process fluctuation per parameter at ``(mode, load)`` [signal unit]."""
+        tab = self.tables.get(mode)
+        if tab is None or not self.loads.size:
+            return self.flat.copy()
+        g = self.loads
+        hi = int(np.searchsorted(g, load))
+        near = (g >= load - self.load_band) & (g <= load + self.load_band)
+        near[min(hi, g.size - 1)] = True
+        near[max(hi - 1, 0)] = True
+        return np.fmax(self.flat, tab[near].max(axis=0))
+
+    def sigma0(self, mode: str, load: float) -> np.ndarray:
+        """Healthy 1-sigma noise per parameter at ``(mode, load)`` [signal unit] (0 where not tested)."""
+        k = self.key(mode, load)
+        got = self._cache.get(k)
+        if got is None:
+            got = np.where(self.class_sigma > 0.0, np.hypot(self.class_sigma, self.process(mode, load)), 0.0)
+            self._cache[k] = got
+        return got
+
+
+def _process_by_load(names, sigma0, nz, where: str) -> ProcessNoiseByLoad:
+    """The ``[failure.noise]`` process figures of the configuration, checked (one-line errors naming the field)."""
+    from ..errors import DataFileError
+
+    proc = nz.get("process_sigma", {})
+    bl = nz.get("process_sigma_by_load", {})
+    if not isinstance(bl, dict):
+        raise DataFileError(f"{where}: [failure.noise] process_sigma_by_load must be a table")
+    loads = bl.get("load", [])
+    try:
+        loads = [float(x) for x in loads]
+    except (TypeError, ValueError):
+        raise DataFileError(f"{where}: [failure.noise.process_sigma_by_load] load must be a list of loads [% MCR]") from None
+    if any(not (0.0 <= x <= 120.0) for x in loads) or any(b <= a for a, b in zip(loads, loads[1:])):
+        raise DataFileError(f"{where}: [failure.noise.process_sigma_by_load] load must increase within 0-120 % MCR")
+    band = bl.get("load_band", 0.0)
+    if not isinstance(band, (int, float)) or not 0.0 <= float(band) <= 20.0:
+        raise DataFileError(f"{where}: [failure.noise.process_sigma_by_load] load_band {band!r}; allowed: 0 to 20 % MCR")
+    tables = {}
+    for mode in ("gas", "diesel"):
+        tab = bl.get(mode, {})
+        for nm, vals in tab.items():
+            ok = isinstance(vals, list) and len(vals) == len(loads) and all(
+                isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0 for v in vals)
+            if not ok:
+                raise DataFileError(f"{where}: [failure.noise.process_sigma_by_load.{mode}] {nm}: {len(loads)} "
+                                    "non-negative figures expected, one per load of the grid")
+        tables[mode] = tab
+    return ProcessNoiseByLoad(names, sigma0, proc, loads, tables, float(band))
+
+
 def noise_test_from_config(names: Sequence[str], sigma0: Sequence[float], cfg) -> NoiseVarianceTest:
     """The test with the ``[failure.noise]`` settings of the EDS configuration.
 
@@ -342,17 +472,20 @@ def noise_test_from_config(names: Sequence[str], sigma0: Sequence[float], cfg) -
     sigma0 : sequence of float
         Nominal 1-sigma transmitter noise per parameter [signal unit] (0: not tested); the
         ``process_sigma`` of ``[failure.noise]`` (the healthy process's own fluctuation at the
-        cycle rate, measured) is added in quadrature.
+        cycle rate, measured) is added in quadrature, and where ``process_sigma_by_load`` gives
+        more at the operating point, that (:class:`ProcessNoiseByLoad`, :meth:`NoiseVarianceTest.at`).
     cfg : EdsConfig
         Its ``cycle`` [s] and ``raw["failure"]["noise"]``.
     """
     nz = cfg.raw.get("failure", {}).get("noise", {})
-    proc = nz.get("process_sigma", {})
+    process = _process_by_load(names, sigma0, nz, getattr(cfg, "where", "eds.toml"))
     # the healthy reading's high-frequency variance: transmitter class plus the process's own fluctuation
-    sigma0 = [math.hypot(float(s), float(proc.get(nm, 0.0))) if s > 0 else 0.0 for nm, s in zip(names, sigma0)]
-    test = NoiseVarianceTest(names, sigma0, cfg.cycle, windows=tuple(float(w) for w in nz.get("windows", (10.0, 60.0))),
+    base = np.where(process.class_sigma > 0.0, np.hypot(process.class_sigma, process.flat), 0.0)
+    test = NoiseVarianceTest(names, base, cfg.cycle, windows=tuple(float(w) for w in nz.get("windows", (10.0, 60.0))),
                              false_alarms_per_hour=float(nz.get("false_alarms_per_hour", 1e-3)),
                              check_interval=float(nz.get("check_interval", 1.0)), clip=float(nz.get("clip", 4.0)),
                              order=int(nz.get("order", 4)))
     test.consequences = {str(k): str(v) for k, v in nz.get("consequences", {}).items()}
+    if process.tables and process.loads.size:
+        test.process = process
     return test

@@ -503,14 +503,19 @@ class UnifiedDigitalSystem:
         new = self.supervisor.update(t, self.measured, float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
                                      speed_setpoint=tw.ecs.governor.setpoint, boost_reference=ref, ewg=ewg,
                                      ewg_follows="waste_gate_valve" not in faulty, plant_normal=not faulty,
-                                     fuel_limited=bool(np.asarray(tw.ecs.governor.fuel_limited).reshape(-1)[0]))
+                                     fuel_limited=bool(np.asarray(tw.ecs.governor.fuel_limited).reshape(-1)[0]),
+                                     known_transient=self.actuator_watch.commanded_move(t))
         for f in new:
             self._report_sensor_failure(f)
         if self.supervisor.safe_stop and self.shutdown_time is None:
             self._shutdown(t, "ECS", "engine speed: primary pickup failed and the independent pickups disagree: no "
                                      "trustworthy speed, safe stop (IACS UR M3: shutdown on loss of speed control)")
         if self.supervisor.governor_hunting_unexplained and not self._hunting_warned:
-            self._report_governor_hunting(t, gas)
+            if self.actuator_watch.commanded_move(t):
+                # the speed swings are the recovery from a fuel move the ECS commanded (control/actuator_watch.py)
+                self.supervisor.governor_hunting_unexplained = False
+            else:
+                self._report_governor_hunting(t, gas)
 
     def _detune_governor(self) -> None:
         g = self._prot["governor_fallback"]
@@ -678,8 +683,10 @@ class UnifiedDigitalSystem:
         hunt: the ECS reports it and detunes the governor) and command vs position of every actuator (a gas
         valve that does not follow is an ESS gas trip; the EDS's own monitor suspends its corrections)."""
         pairs = self._actuator_pairs()
+        self.actuator_watch.note_ecs_state(t, speed_substituted="engine_speed" in self.supervisor.substitutes,
+                                           limiter_share=self._limiter_share, gas_mode=bool(self.twin.gas_mode[0]))
         if not self._hunting_warned:
-            for name, r in self.actuator_watch.update_lag(pairs):
+            for name, r in self.actuator_watch.update_lag(pairs, t):
                 if self.eds is None or name not in self._actuator_faulty():
                     self._report_fuel_actuator_lag(t, name, r)
                 break
