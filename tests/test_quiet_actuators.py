@@ -113,3 +113,19 @@ def test_boost_through_a_commanded_transient_is_judged_on_the_turbocharger_speed
     assert sup._transient_boost(False, 15700.0, 4.196) is None           # recovered: back to the expected boost
     sup._boost_c = None
     assert math.isnan(sup._transient_boost(True, 9330.0, 4.196))         # no relation learned: not judged
+
+
+def test_best_lag_of_a_position_equal_to_its_expected_response_is_no_lag():
+    """The EWG position of a healthy run (campaign seed 2028 C2028-0509, 32 s of 44.358 % flat to 1e-6 %,
+    then a 4.5 % move) equals its expected response to the last bit: roundoff of the uncentred sums of
+    squares gave a negative residual, ratio -6.8e10, and "waste gate valve 11.6 s behind its command"."""
+    from pathlib import Path
+
+    from dftwin.control.actuator_watch import best_lag
+
+    x = np.load(Path(__file__).parent / "data" / "ewg_position_c2028_0509.npz")["position"]
+    k, ratio = best_lag(x, x.copy(), 600)
+    assert (k, ratio) == (0, 1.0)
+    # delayed by 1 s it is found, with the delay
+    k, ratio = best_lag(x[:-50], x[50:], 600)
+    assert k == 50 and ratio < 0.5

@@ -78,6 +78,10 @@ def best_lag(x: np.ndarray, y: np.ndarray, max_k: int) -> tuple[int, float]:
     sxx = float(xs @ xs)
     if not sxx > 0.0:
         return 0, 1.0
+    # centred: the fit's constant absorbs it, and the windows' sums of squares below do not cancel
+    # (a window of y flat to 1e-6 % next to a 44 % level left roundoff larger than its variance: a
+    # negative residual, a healthy EWG "11.6 s behind its command", campaign seed 2028 C2028-0509)
+    y = y - float(np.mean(y))
     # windows of y ending k samples earlier: y[max_k - k : max_k - k + n]; xs is centred, so
     # sum (y_w - mean y_w) xs = sum y_w xs (one correlation over all lags), and the windows' sums of
     # squares come from cumulative sums
@@ -89,7 +93,9 @@ def best_lag(x: np.ndarray, y: np.ndarray, max_k: int) -> tuple[int, float]:
     syy = (c2[starts + n] - c2[starts]) - s1 * s1 / n
     sxy = corr[starts]
     with np.errstate(divide="ignore", invalid="ignore"):
-        rss = np.where(syy > 1e-12 * n, sxx - sxy * sxy / syy, sxx)
+        rss = np.where(syy > 1e-12 * n, np.maximum(sxx - sxy * sxy / syy, 0.0), sxx)
+    if rss[0] <= 1e-9 * sxx:  # the position is the expected response already (to roundoff): no lag
+        return 0, 1.0
     k = int(np.argmin(rss))
     return k, (float(rss[k] / rss[0]) if rss[0] > 0.0 else 1.0)
 
