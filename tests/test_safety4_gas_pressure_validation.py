@@ -89,6 +89,20 @@ def test_gain_fault_within_correction_range_is_left_to_the_eds():
     assert t is None
 
 
+def test_bias_the_gvu_loop_pulls_back_is_live_not_frozen():
+    """A +8 % gain at 10 s: the reading steps up, the fast PI pulls it back to the setpoint within ~0.6 s.
+
+    The true pressure (and the valve estimate) fall by the bias while the reading's 1 s means end where they
+    began: what the twin shows (campaign seed 2028 C2028-0072, gain +9.85 %, gas 65 %: a gas trip before).
+    The reading moved, so it is live: left to the EDS.
+    """
+    rng = np.random.default_rng(6)
+    sp, b = 3.5, 1.08
+    true = lambda t: sp if t < 10.0 else sp / b + (sp - sp / b) * math.exp(-(t - 10.0) / 0.25)  # noqa: E731
+    t, _ = _drive(lambda t: true(t) * (b if t >= 10.0 else 1.0) + 0.0045 * rng.standard_normal(), true, t_end=30.0)
+    assert t is None
+
+
 def test_large_gain_is_a_discrepancy():
     true = lambda t: 3.0  # noqa: E731
     t, kind = _drive(lambda t: true(t) * (0.6 if t > 10.0 else 1.0), true)
@@ -158,4 +172,13 @@ def test_frozen_gas_pressure_trips_gas_in_the_loop(load, noise_on_top):
 @pytest.mark.parametrize("load", [25.0, 100.0])
 def test_healthy_gas_run_keeps_its_transmitter(load):
     res = _loop(load, [])
+    assert _first(res, "sensor_failure") is None and _first(res, "gas_trip") is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("load", "fault"), [(30.0, ("gain", 1.04)), (65.0, ("gain", 1.0985)),
+                                             (100.0, ("offset", 0.2))], ids=["gain4_30", "gain10_65", "offset_100"])
+def test_biased_gas_pressure_keeps_gas_in_the_loop(load, fault):
+    """A bias above the setpoint within the correction range is a sensor abnormality for the EDS, not a trip."""
+    res = _loop(load, [FaultSpec("gas_manifold_pressure", fault[0], fault[1], 12.0)])
     assert _first(res, "sensor_failure") is None and _first(res, "gas_trip") is None

@@ -22,7 +22,19 @@ against the meter noise) as expected value, and a *follow* check: over
 ``follow_min`` (per unit) while the reading's means moved less than
 ``follow_ratio`` of that: the reading does not respond to the valve (a frozen
 value with noise on top; the GVU integrator winds the valve away and the true
-pressure with it). Below ``min_valve_position`` the law of a nearly shut
+pressure with it). A reading that *moved* within the window is live, whatever
+its means did: a gain or offset starting steps the reading away from the
+setpoint and the fast PI loop (Ti 0.57 s) pulls it back within a second, so
+its 1 s means end where they began while the valve estimate has moved by the
+bias. The follow check therefore calls a reading frozen only when the range of
+its ``follow_sub_mean`` means over the window is also below ``follow_ratio``
+of the estimate's move and below ``follow_live_sigma`` times their own noise
+(the reading's sample-to-sample noise, estimated from the median step between
+consecutive samples, robust to the one step a bias makes, divided by the square
+root of the samples per sub-mean). After a window in which the reading moved,
+the follow check waits the estimate's settling time (3 ``estimate_time_constant``)
+before it judges again: the filtered estimate is still converging on the new
+true pressure, while the loop has long brought the reading to its setpoint. Below ``min_valve_position`` the law of a nearly shut
 valve says little; there the *shut* check holds instead: the valve stayed
 shut for ``shut_time`` while the reading fell by less than ``shut_drop`` (per
 unit): the GAVs keep drawing gas from the manifold (0.6 m3: some 0.2 bar/s at
@@ -123,6 +135,14 @@ class GasManifoldPressureValidation:
         self.follow_min = float(c["follow_min"])
         self.follow_ratio = float(c["follow_ratio"])
         self.follow_confirm = int(c["follow_confirm"])
+        #: samples per sub-mean of the live-range test (at least one)
+        self._sub_n = max(1, round(float(c.get("follow_sub_mean", 0.1)) / self.dt))
+        self.follow_live_sigma = float(c.get("follow_live_sigma", 6.0))
+        self._sub_acc = [0.0, 0]
+        self._subs: deque[tuple[float, float]] = deque()
+        self._steps: deque[tuple[float, float]] = deque()
+        self._x_prev = math.nan
+        self._live_until = -math.inf
         self.shut_time = float(c["shut_time"])
         self.shut_drop = float(c["shut_drop"])
         self._shut_since: float | None = None
@@ -146,6 +166,10 @@ class GasManifoldPressureValidation:
         self._acc = [0.0, 0.0, 0]
         self._acc_t0 = None
         self._means.clear()
+        self._sub_acc = [0.0, 0]
+        self._subs.clear()
+        self._steps.clear()
+        self._x_prev = math.nan
         self._hits = 0
 
     def update(self, t: float, reading: float, raw_estimate: float, position: float,
@@ -220,7 +244,47 @@ class GasManifoldPressureValidation:
         self.failed, self.deviation, self.detail = kind, deviation, detail
         return kind
 
+    def _moved(self, t0: float, e: float, de: float) -> bool:
+        """The reading's sub-means since ``t0`` spanned more than a frozen reading's could.
+
+        Parameters
+        ----------
+        t0 : float
+            Start of the follow window [s].
+        e : float
+            Valve estimate [bar] (the per-unit scale).
+        de : float
+            The estimate's move over the window [per unit].
+
+        Returns
+        -------
+        bool
+            True when the range of the sub-means exceeds both ``follow_ratio`` x
+            ``|de|`` and ``follow_live_sigma`` sub-mean noise standard deviations.
+        """
+        xs = [m for (tt, m) in self._subs if tt >= t0 - 1e-9]
+        steps = sorted(d for (tt, d) in self._steps if tt >= t0 - 1e-9)
+        if len(xs) < 3 or len(steps) < 3:
+            return False
+        span = (max(xs) - min(xs)) / e
+        # Gaussian samples: |difference| of two has median 0.6745 * sqrt(2) sigma
+        sigma = steps[len(steps) // 2] / (0.6745 * math.sqrt(2.0)) / math.sqrt(self._sub_n) / e
+        return span > self.follow_ratio * abs(de) and span > self.follow_live_sigma * sigma
+
     def _follow(self, t: float, x: float, e: float) -> str | None:
+        if math.isfinite(self._x_prev):
+            self._steps.append((t, abs(x - self._x_prev)))
+            while self._steps[0][0] < t - self.follow_window - 1.5:
+                self._steps.popleft()
+        self._x_prev = x
+        sa = self._sub_acc
+        sa[0] += x
+        sa[1] += 1
+        if sa[1] >= self._sub_n:
+            self._subs.append((t, sa[0] / sa[1]))
+            self._sub_acc = [0.0, 0]
+            while self._subs and self._subs[0][0] < t - self.follow_window - 1.5:
+                self._subs.popleft()
         a = self._acc
         if self._acc_t0 is None:
             self._acc_t0 = t
@@ -239,7 +303,12 @@ class GasManifoldPressureValidation:
         if t - t0 < self.follow_window - 0.5:
             return None
         de, dx = (me - e0) / me, (mx - x0) / me
+        if t < self._live_until:
+            return None
         if abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de):
+            if self._moved(t0, me, de):
+                self._live_until, self._hits = t + self.settle, 0
+                return None
             self._hits += 1
             if self._hits >= self.follow_confirm:
                 return self._fail("frozen", (x - e) / e,

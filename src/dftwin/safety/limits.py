@@ -363,7 +363,7 @@ _GAS_PRESSURE_VALIDATION: dict[str, str] = {
     "frozen_noise_floor": "nonneg", "frozen_move": "positive", "discrepancy": "positive",
     "discrepancy_time": "nonneg", "estimate_time_constant": "positive", "min_valve_position": "nonneg",
     "follow_window": "positive", "follow_min": "positive", "follow_ratio": "positive", "follow_confirm": "positive",
-    "shut_time": "positive", "shut_drop": "positive",
+    "follow_sub_mean": "positive", "follow_live_sigma": "positive", "shut_time": "positive", "shut_drop": "positive",
 }  # fmt: skip
 #: keys of ess.toml [exhaust_temperature] (optional section) -> bound
 _EXHAUST_TEMPERATURE: dict[str, str] = {"limit": "positive", "vote_limit": "positive", "delay": "nonneg"}
