@@ -44,6 +44,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from dftwin.control.window_means import PairedMeans
+
 
 class ControlSensorCheck:
     """Plausibility checks of one control sensor, one call per control step.
@@ -95,9 +97,7 @@ class ControlSensorCheck:
         self.shaft_ratio = float(c.get("shaft_follow_ratio", 0.0))
         self.shaft_reset = float(c.get("shaft_follow_reset_step", 0.0))
         self.shaft_confirm = int(c.get("shaft_follow_confirm", 2))
-        self._sh_acc = [0.0, 0.0, 0]
-        self._sh_t0: float | None = None
-        self._sh_means: deque[tuple[float, float, float]] = deque()
+        self._sh_means = PairedMeans()
         self._sh_hits = 0
         self.failed: str | None = None
         self.deviation = math.nan
@@ -113,9 +113,7 @@ class ControlSensorCheck:
         self._step_mean = 0.0
         self._disc_since: float | None = None
         # 1 s means of (reading, expected) for the follow check
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0: float | None = None
-        self._means: deque[tuple[float, float, float]] = deque()
+        self._means = PairedMeans()
         self._follow_hits = 0
 
     def _fail(self, kind: str, deviation: float, detail: str) -> str:
@@ -212,8 +210,6 @@ class ControlSensorCheck:
         return None
 
     def _shaft_clear(self) -> None:
-        self._sh_acc = [0.0, 0.0, 0]
-        self._sh_t0 = None
         self._sh_means.clear()
         self._sh_hits = 0
 
@@ -223,22 +219,12 @@ class ControlSensorCheck:
             # a step of the reading (a gain or offset fault starting, a spike, a noisy sensor): start over
             self._shaft_clear()
             return None
-        a = self._sh_acc
-        if self._sh_t0 is None:
-            self._sh_t0 = t
-        a[0] += x
-        a[1] += expected
-        a[2] += 1
-        if t - self._sh_t0 < 1.0 - 1e-9:
+        pm = self._sh_means
+        if not pm.add(t, x, expected):
             return None
-        mx, me = a[0] / a[2], a[1] / a[2]
-        self._sh_acc = [0.0, 0.0, 0]
-        self._sh_t0 = None
-        m = self._sh_means
-        m.append((t, mx, me))
-        while len(m) > 1 and m[1][0] <= t - self.shaft_window + 1e-9:
-            m.popleft()
-        t0, x0, e0 = m[0]
+        pm.keep_one_before(t - self.shaft_window + 1e-9)
+        t0, x0, e0 = pm.means[0]
+        _, mx, me = pm.means[-1]
         if t - t0 < self.shaft_window - 1e-9:
             return None
         de, dx = (me - e0) / scale, (mx - x0) / scale
@@ -253,25 +239,16 @@ class ControlSensorCheck:
         return None
 
     def _follow(self, t: float, x: float, expected: float, scale: float) -> str | None:
-        a = self._acc
-        if self._acc_t0 is None:
-            self._acc_t0 = t
-        a[0] += x
-        a[1] += expected
-        a[2] += 1
-        if t - self._acc_t0 < 1.0 - 1e-9:
+        pm = self._means
+        if not pm.add(t, x, expected):
             return None
-        mean_x, mean_e = a[0] / a[2], a[1] / a[2]
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0 = None
-        self._means.append((t, mean_x, mean_e))
-        while self._means and self._means[0][0] < t - self.follow_lag - 0.5:
-            self._means.popleft()
-        t0, x0, e0 = self._means[0]
+        pm.drop_before(t - self.follow_lag - 0.5)
+        t0, x0, e0 = pm.means[0]
+        _, mean_x, mean_e = pm.means[-1]
         if t - t0 < self.follow_lag - 1.5:
             return None
         # judge only once the expected value has settled (the true value lags it by the plant's time constants)
-        recent = [e for (tt, _, e) in self._means if tt >= t - self.follow_settle - 0.5]
+        recent = [e for (tt, _, e) in pm.means if tt >= t - self.follow_settle - 0.5]
         settled = (max(recent) - min(recent)) / scale < self.follow_settle_band if recent else False
         de, dx = (mean_e - e0) / scale, (mean_x - x0) / scale
         if settled and abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de):

@@ -57,6 +57,7 @@ from collections import deque
 from collections.abc import Mapping
 
 from dftwin.control.sensor_validation import ControlSensorCheck
+from dftwin.control.window_means import PairedMeans
 
 __all__ = ["manifold_pressure_from_gvu_valve", "GasManifoldPressureValidation"]
 
@@ -154,17 +155,13 @@ class GasManifoldPressureValidation:
         self.failed: str | None = None
         self.detail = ""
         self.deviation = math.nan
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0: float | None = None
-        self._means: deque[tuple[float, float, float]] = deque()
+        self._means = PairedMeans()
         self._hits = 0
 
     def reset_estimate(self) -> None:
         """Forget the valve estimate and its means (after a mode change: the manifold was vented)."""
         self.estimate = math.nan
         self._t_est0 = None
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0 = None
         self._means.clear()
         self._sub_acc = [0.0, 0]
         self._subs.clear()
@@ -285,21 +282,12 @@ class GasManifoldPressureValidation:
             self._sub_acc = [0.0, 0]
             while self._subs and self._subs[0][0] < t - self.follow_window - 1.5:
                 self._subs.popleft()
-        a = self._acc
-        if self._acc_t0 is None:
-            self._acc_t0 = t
-        a[0] += x
-        a[1] += e
-        a[2] += 1
-        if t - self._acc_t0 < 1.0 - 1e-9:
+        pm = self._means
+        if not pm.add(t, x, e):
             return None
-        mx, me = a[0] / a[2], a[1] / a[2]
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0 = None
-        self._means.append((t, mx, me))
-        while self._means and self._means[0][0] < t - self.follow_window - 0.5:
-            self._means.popleft()
-        t0, x0, e0 = self._means[0]
+        pm.drop_before(t - self.follow_window - 0.5)
+        t0, x0, e0 = pm.means[0]
+        _, mx, me = pm.means[-1]
         if t - t0 < self.follow_window - 0.5:
             return None
         de, dx = (me - e0) / me, (mx - x0) / me
