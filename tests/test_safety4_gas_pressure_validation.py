@@ -109,6 +109,21 @@ def test_large_gain_is_a_discrepancy():
     assert kind in ("discrepancy", "frozen") and 10.0 < t <= 17.0
 
 
+@pytest.mark.parametrize("factor", [0.6, 1.4])
+def test_gross_jump_is_a_discrepancy_at_once(factor):
+    """The manifold pressure cannot jump 40 % in one 20 ms step: the transmitter did, so no 6 s wait."""
+    t, kind = _drive(lambda t: 3.0 * (factor if t >= 10.0 else 1.0), lambda t: 3.0)
+    assert kind == "discrepancy" and t == pytest.approx(10.0, abs=1.5 * DT)
+
+
+def test_a_fast_true_move_is_not_a_jump():
+    """A fast true change the filtered estimate lags (a valve held open, 1.5 bar/s) is not judged at once."""
+    rng = np.random.default_rng(7)
+    true = lambda t: 3.0 + min(max(t - 10.0, 0.0) * 1.5, 1.5)  # noqa: E731
+    t, _ = _drive(lambda t: true(t) + 0.0045 * rng.standard_normal(), true, t_end=30.0)
+    assert t is None
+
+
 def test_eds_reported_failure_trips_gas():
     ess = GasSafety()
     m = {"gas_manifold_pressure": 3.5, "charge_air_pressure": 2.5, "lambda": 2.0, "gvu_valve_position": 30.0}
@@ -182,3 +197,19 @@ def test_biased_gas_pressure_keeps_gas_in_the_loop(load, fault):
     """A bias above the setpoint within the correction range is a sensor abnormality for the EDS, not a trip."""
     res = _loop(load, [FaultSpec("gas_manifold_pressure", fault[0], fault[1], 12.0)])
     assert _first(res, "sensor_failure") is None and _first(res, "gas_trip") is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("load", "fault"), [(80.0, ("gain", 1.4)), (40.0, ("offset", 1.0)), (60.0, ("gain", 0.6))],
+                         ids=["gain140_80", "offset+1bar_40", "gain60_60"])
+def test_gross_gas_pressure_bias_trips_at_once(load, fault):
+    """A bias beyond any correction factor trips gas in the step it appears, before the valve starves the engine.
+
+    Before: a gain of 1.4 at 80 % shut the valve, the engine starved and the late transfer peaked at 1 106 K; a
+    +1 bar offset at 40 % was tripped on lambda 5 s later.
+    """
+    res = _loop(load, [FaultSpec("gas_manifold_pressure", fault[0], fault[1], 12.0)])
+    fail, trip = _first(res, "sensor_failure"), _first(res, "gas_trip")
+    assert fail is not None and fail["signal"] == "gas_manifold_pressure" and fail.get("failure") == "discrepancy"
+    assert trip is not None and trip["time"] <= 12.0 + 3 * DT
+    assert _tit_max(res) < 900.0

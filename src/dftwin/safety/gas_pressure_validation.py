@@ -31,8 +31,8 @@ its ``follow_sub_mean`` means over the window is also below ``follow_ratio``
 of the estimate's move and below ``follow_live_sigma`` times their own noise
 (the reading's sample-to-sample noise, estimated from the median step between
 consecutive samples, robust to the one step a bias makes, divided by the square
-root of the samples per sub-mean). After a window in which the reading moved,
-the follow check waits the estimate's settling time (3 ``estimate_time_constant``)
+root of the samples per sub-mean). After a window in which the reading moved
+(so, or by more than ``follow_min`` between its 1 s means), the follow check waits the estimate's settling time (3 ``estimate_time_constant``)
 before it judges again: the filtered estimate is still converging on the new
 true pressure, while the loop has long brought the reading to its setpoint. Below ``min_valve_position`` the law of a nearly shut
 valve says little; there the *shut* check holds instead: the valve stayed
@@ -43,7 +43,12 @@ within a fraction of a second; a reading frozen (or biased) above the
 setpoint shuts the valve for good and starves the engine. A gain or offset within what a correction factor may fix
 moves with the valve and is left to the EDS; a static discrepancy beyond
 ``discrepancy`` (the largest deviation a correction factor may fix,
-``eds.toml [correction] max_deviation``) is a failure.
+``eds.toml [correction] max_deviation``) is a failure: after
+``discrepancy_time`` (the filtered estimate lags a fast true change), or at
+once when a single step of the reading, faster than the gas can move
+(``max_rate``), opened that discrepancy: the manifold pressure cannot jump,
+so the transmitter did (a gross gain or offset that would shut or open the
+valve wide within seconds).
 
 Thresholds: ``data/ess.toml [gas_pressure_validation]``. A failure latches;
 the ESS then requests a gas trip (``[sensor_failure]``): without a valid
@@ -144,6 +149,7 @@ class GasManifoldPressureValidation:
         self._steps: deque[tuple[float, float]] = deque()
         self._x_prev = math.nan
         self._live_until = -math.inf
+        self._x_last = math.nan
         self.shut_time = float(c["shut_time"])
         self.shut_drop = float(c["shut_drop"])
         self._shut_since: float | None = None
@@ -213,6 +219,14 @@ class GasManifoldPressureValidation:
         kind = self.check.update(t, reading, est if ok else math.nan, est if ok else 1.0, ok)
         if kind:
             return self._fail(kind, self.check.deviation, self.check.detail)
+        prev, self._x_last = self._x_last, reading
+        if ok and math.isfinite(reading) and math.isfinite(prev) and abs(reading - prev) > self.check.max_step:
+            before, after = (prev - est) / est, (reading - est) / est
+            if abs(after) > self.check.discrepancy and abs(before) <= self.check.discrepancy:
+                return self._fail("discrepancy", after,
+                                  f"reading jumped {reading - prev:+.3f} bar in one step (the gas moves at most "
+                                  f"{self.check.max_step:.2f} bar) to {100 * after:+.1f} % from the GVU valve estimate "
+                                  f"(limit {100 * self.check.discrepancy:g} %)")
         if ok and math.isfinite(reading):
             return self._follow(t, reading, est)
         return None
@@ -291,6 +305,10 @@ class GasManifoldPressureValidation:
         if t - t0 < self.follow_window - 0.5:
             return None
         de, dx = (me - e0) / me, (mx - x0) / me
+        if abs(dx) > self.follow_min:
+            # the reading itself moved: the filtered estimate chases that move for its settling time
+            self._live_until, self._hits = t + self.settle, 0
+            return None
         if t < self._live_until:
             return None
         if abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de):
