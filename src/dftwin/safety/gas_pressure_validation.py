@@ -32,10 +32,12 @@ of the estimate's move and below ``follow_live_sigma`` times their own noise
 (the reading's sample-to-sample noise, estimated from the median step between
 consecutive samples, robust to the one step a bias makes, divided by the square
 root of the samples per sub-mean). After a window in which the reading moved
-(so, or by more than ``follow_min`` between its 1 s means), the follow check waits the estimate's settling time (3 ``estimate_time_constant``)
-before it judges again: the filtered estimate is still converging on the new
-true pressure, while the loop has long brought the reading to its setpoint. Below ``min_valve_position`` the law of a nearly shut
-valve says little; there the *shut* check holds instead: the valve stayed
+(so, or by more than ``follow_min`` between its 1 s means), the follow check
+waits the estimate's settling time (3 ``estimate_time_constant``) before it
+judges again: the filtered estimate is still converging on the new true
+pressure, while the loop has long brought the reading to its setpoint.
+
+Below ``min_valve_position`` the law of a nearly shut valve says little; there the *shut* check holds instead: the valve stayed
 shut for ``shut_time`` while the reading fell by less than ``shut_drop`` (per
 unit): the GAVs keep drawing gas from the manifold (0.6 m3: some 0.2 bar/s at
 25 % load), so a live reading falls and the PI loop opens the valve again
