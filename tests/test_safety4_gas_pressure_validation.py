@@ -89,10 +89,39 @@ def test_gain_fault_within_correction_range_is_left_to_the_eds():
     assert t is None
 
 
+def test_bias_the_gvu_loop_pulls_back_is_live_not_frozen():
+    """A +8 % gain at 10 s: the reading steps up, the fast PI pulls it back to the setpoint within ~0.6 s.
+
+    The true pressure (and the valve estimate) fall by the bias while the reading's 1 s means end where they
+    began: what the twin shows (campaign seed 2028 C2028-0072, gain +9.85 %, gas 65 %: a gas trip before).
+    The reading moved, so it is live: left to the EDS.
+    """
+    rng = np.random.default_rng(6)
+    sp, b = 3.5, 1.08
+    true = lambda t: sp if t < 10.0 else sp / b + (sp - sp / b) * math.exp(-(t - 10.0) / 0.25)  # noqa: E731
+    t, _ = _drive(lambda t: true(t) * (b if t >= 10.0 else 1.0) + 0.0045 * rng.standard_normal(), true, t_end=30.0)
+    assert t is None
+
+
 def test_large_gain_is_a_discrepancy():
     true = lambda t: 3.0  # noqa: E731
     t, kind = _drive(lambda t: true(t) * (0.6 if t > 10.0 else 1.0), true)
     assert kind in ("discrepancy", "frozen") and 10.0 < t <= 17.0
+
+
+@pytest.mark.parametrize("factor", [0.6, 1.4])
+def test_gross_jump_is_a_discrepancy_at_once(factor):
+    """The manifold pressure cannot jump 40 % in one 20 ms step: the transmitter did, so no 6 s wait."""
+    t, kind = _drive(lambda t: 3.0 * (factor if t >= 10.0 else 1.0), lambda t: 3.0)
+    assert kind == "discrepancy" and t == pytest.approx(10.0, abs=1.5 * DT)
+
+
+def test_a_fast_true_move_is_not_a_jump():
+    """A fast true change the filtered estimate lags (a valve held open, 1.5 bar/s) is not judged at once."""
+    rng = np.random.default_rng(7)
+    true = lambda t: 3.0 + min(max(t - 10.0, 0.0) * 1.5, 1.5)  # noqa: E731
+    t, _ = _drive(lambda t: true(t) + 0.0045 * rng.standard_normal(), true, t_end=30.0)
+    assert t is None
 
 
 def test_eds_reported_failure_trips_gas():
@@ -159,3 +188,28 @@ def test_frozen_gas_pressure_trips_gas_in_the_loop(load, noise_on_top):
 def test_healthy_gas_run_keeps_its_transmitter(load):
     res = _loop(load, [])
     assert _first(res, "sensor_failure") is None and _first(res, "gas_trip") is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("load", "fault"), [(30.0, ("gain", 1.04)), (65.0, ("gain", 1.0985)),
+                                             (100.0, ("offset", 0.2))], ids=["gain4_30", "gain10_65", "offset_100"])
+def test_biased_gas_pressure_keeps_gas_in_the_loop(load, fault):
+    """A bias above the setpoint within the correction range is a sensor abnormality for the EDS, not a trip."""
+    res = _loop(load, [FaultSpec("gas_manifold_pressure", fault[0], fault[1], 12.0)])
+    assert _first(res, "sensor_failure") is None and _first(res, "gas_trip") is None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("load", "fault"), [(80.0, ("gain", 1.4)), (40.0, ("offset", 1.0)), (60.0, ("gain", 0.6))],
+                         ids=["gain140_80", "offset+1bar_40", "gain60_60"])
+def test_gross_gas_pressure_bias_trips_at_once(load, fault):
+    """A bias beyond any correction factor trips gas in the step it appears, before the valve starves the engine.
+
+    Before: a gain of 1.4 at 80 % shut the valve, the engine starved and the late transfer peaked at 1 106 K; a
+    +1 bar offset at 40 % was tripped on lambda 5 s later.
+    """
+    res = _loop(load, [FaultSpec("gas_manifold_pressure", fault[0], fault[1], 12.0)])
+    fail, trip = _first(res, "sensor_failure"), _first(res, "gas_trip")
+    assert fail is not None and fail["signal"] == "gas_manifold_pressure" and fail.get("failure") == "discrepancy"
+    assert trip is not None and trip["time"] <= 12.0 + 3 * DT
+    assert _tit_max(res) < 900.0
