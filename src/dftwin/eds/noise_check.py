@@ -400,14 +400,14 @@ class ProcessNoiseByLoad:
                     a[:, j] = np.asarray(tab[nm], float)
             self.tables[str(mode)] = a
         self._cache: dict[tuple, np.ndarray] = {}
+        # the envelope changes only where load +- band crosses a grid load or load crosses one
+        self._edges = np.sort(np.concatenate((self.loads - self.load_band, self.loads, self.loads + self.load_band)))
 
     def key(self, mode: str, load: float) -> tuple:
         """The grid cell of ``(mode, load)`` whose envelope is the same everywhere inside (cache key)."""
         if mode not in self.tables or not self.loads.size:
             return (mode,)
-        # the envelope changes only where load +- band crosses a grid load or load crosses one
-        edges = np.concatenate((self.loads - self.load_band, self.loads, self.loads + self.load_band))
-        return (mode, int(np.searchsorted(np.sort(edges), load, side="right")))
+        return (mode, int(np.searchsorted(self._edges, load, side="right")))
 
     def process(self, mode: str, load: float) -> np.ndarray:
         """Process fluctuation per parameter at ``(mode, load)`` [signal unit]."""
