@@ -37,8 +37,14 @@ def test_the_envelope_has_no_dip_between_grid_loads_and_holds_the_band():
     assert p.process("gas", 31.0)[0] == 0.1       # past the grid: the end value, the flat figure at least
     assert p.process("diesel", 20.0)[0] == 0.1    # no table: the flat figure
     assert p.sigma0("gas", 20.0)[0] == pytest.approx(math.hypot(1.0, 2.0))
-    # the cache key changes exactly where the envelope can change
+    # the cache key changes exactly where the envelope can change: one envelope per cell
     assert p.key("gas", 12.0) == p.key("gas", 17.0) and p.key("gas", 17.0) != p.key("gas", 18.5)
+    fresh = lambda load: ProcessNoiseByLoad(["x"], [1.0], {"x": 0.1}, loads=[10.0, 20.0, 30.0],  # noqa: E731
+                                            tables={"gas": {"x": [0.5, 2.0, 1.0]}}, load_band=2.0).process("gas", load)[0]
+    for a in np.arange(5.0, 36.0, 0.25):
+        for b in (a + 0.1, a + 0.2):
+            if p.key("gas", a) == p.key("gas", b):
+                assert fresh(a) == fresh(b), (a, b)
 
 
 def test_shipped_table_covers_the_onset_flicker_and_keeps_the_class_noise_elsewhere():

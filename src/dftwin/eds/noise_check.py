@@ -415,8 +415,9 @@ class ProcessNoiseByLoad:
         if tab is None or not self.loads.size:
             return self.flat.copy()
         g = self.loads
-        hi = int(np.searchsorted(g, load))
-        near = (g >= load - self.load_band) & (g <= load + self.load_band)
+        # (half-open as the cells of key(): one envelope per cell)
+        hi = int(np.searchsorted(g, load, side="right"))
+        near = (g > load - self.load_band) & (g <= load + self.load_band)
         near[min(hi, g.size - 1)] = True
         near[max(hi - 1, 0)] = True
         return np.fmax(self.flat, tab[near].max(axis=0))
