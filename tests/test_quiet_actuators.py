@@ -129,3 +129,40 @@ def test_best_lag_of_a_position_equal_to_its_expected_response_is_no_lag():
     # delayed by 1 s it is found, with the delay
     k, ratio = best_lag(x[:-50], x[50:], 600)
     assert k == 50 and ratio < 0.5
+
+
+def _boost_follow(reading, expected, seed=0):
+    """Feed the ECS boost check at 50 Hz with 0.012 bar noise on the reading; the failure kind or None."""
+    from dftwin.control.sensor_validation import ControlSensorCheck
+    from dftwin.signals import SIGNALS
+
+    chk = ControlSensorCheck("charge_air_pressure", PROT["boost_validation"], SIGNALS["charge_air_pressure"].range, DT)
+    rng = np.random.default_rng(seed)
+    for i, (x, e) in enumerate(zip(reading, expected)):
+        kind = chk.update(i * DT, float(x + 0.012 * rng.standard_normal()), float(e), float(e), True)
+        if kind:
+            return kind
+    return None
+
+
+def _down_and_up():
+    """Diesel 40 -> 26.5 % (10 s ramp) and after 18 s back up to 35 % (8.5 s): C2028-0054's boost in shape [bar]."""
+    t = np.arange(int(90.0 / DT)) * DT
+    exp = np.interp(t, [0.0, 10.0, 20.0, 38.0, 46.5, 90.0], [2.0, 2.0, 1.547, 1.547, 1.830, 1.830])
+    true = np.empty_like(exp)
+    true[0] = 2.17
+    a = 1.0 - math.exp(-DT / 4.0)  # the turbocharger's lag behind the expected value
+    for i in range(1, t.size):
+        true[i] = true[i - 1] + (exp[i] - true[i - 1]) * a
+    return t, exp, true
+
+
+def test_a_boost_reading_that_went_down_and_up_with_the_engine_is_not_frozen():
+    t, exp, true = _down_and_up()
+    assert _boost_follow(true, exp) is None
+
+
+def test_a_boost_reading_frozen_with_noise_on_top_is_still_frozen():
+    t, exp, true = _down_and_up()
+    frozen = np.where(t < 30.0, true, true[int(30.0 / DT)])  # stuck at the bottom, the engine goes back up
+    assert _boost_follow(frozen, exp) == "frozen"

@@ -251,7 +251,12 @@ class ControlSensorCheck:
         recent = [e for (tt, _, e) in pm.means if tt >= t - self.follow_settle - 0.5]
         settled = (max(recent) - min(recent)) / scale < self.follow_settle_band if recent else False
         de, dx = (mean_e - e0) / scale, (mean_x - x0) / scale
-        if settled and abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de):
+        # a frozen reading moves neither from end to end nor in between: a healthy one that went down and
+        # back up with the engine inside the window (two load ramps within follow_lag) is live (campaign
+        # seed 4242 C4242-0054, diesel 40 -> 26.5 -> 35 %: the boost reading ranged 15 %, moved +3 % net)
+        span = (max(m[1] for m in pm.means) - min(m[1] for m in pm.means)) / scale
+        if settled and abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de) \
+                and span < self.follow_ratio * abs(de):
             self._follow_hits += 1
             if self._follow_hits >= 2:
                 return self._fail("frozen", (x - expected) / scale,
