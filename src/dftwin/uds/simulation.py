@@ -241,6 +241,7 @@ class UnifiedDigitalSystem:
         #: EDS cycle's step of a factor following a drift (0.1 %/s x 0.1 s = 1e-4; 10x that margin).
         self.cf_follow_step = 1e-3
         self._drift_failures_seen = 0
+        self._detections_seen = 0  # EDS detections looked at for late control sensors
         self._drift_substituted: list[str] = []  # monitoring sensors failed by their drift (DD reference stands in)
         self.mode_changes: list[dict] = []
         self.imposed_log: list[dict] = []
@@ -730,6 +731,7 @@ class UnifiedDigitalSystem:
             self.imposed_log += imposition_changes(t, self._imposed_last, self.eds.imposed)
             self._imposed_last = dict(self.eds.imposed)
         self._drift_failed_sensors(t)
+        self._late_control_sensors(t)
         self._noisy_speed_sensor(t)
         self._correct(t)  # a new correction factor acts from this step on
 
@@ -748,6 +750,35 @@ class UnifiedDigitalSystem:
         self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": "engine_speed", "severity": "alarm",
                     "message": msg, "failure": "noise"})
         self._ams_external(t, "engine_speed_sensor_failure", "engine_speed", "alarm", msg)
+
+    def _late_control_sensors(self, t: float) -> None:
+        """A boost reading the EWG test found late runs on its substitute from now on.
+
+        A late reading closes its loop through a dead time: the EWG loop on a boost reading delayed
+        by 12 s oscillates until lambda trips gas (campaign seed 3001 C3001-0093: 1 057 K on the
+        transfer), the governor on a late speed reading hunts. A delay is no bias (never a factor),
+        and a loop on a late reading is not controlled: the ECS takes the substitute (speed: the
+        independent pickups' vote; boost: the expected value, the EWG on its reference opening in
+        gas mode), and the AMS raises the sensor failure alarm."""
+        dets = getattr(self.eds, "detections", ())
+        for d in dets[self._detections_seen:]:
+            # only the EWG test's verdict (the boost reading did not move with its witness, the turbocharger
+            # speed, within 3 s of the imposed step): the lag estimator's "reads late" on a load change also
+            # answers a bias that starts near the change (seed 2028 C2028-0511, -0979), which still earns its factor
+            if d.get("kind") != "delay" or "witness_change" not in d:
+                continue
+            sig = d.get("signal")
+            new = self.supervisor.declare_failed(t, sig, "delay", math.nan, "reads late (EDS)")
+            if new is None:
+                continue
+            sub = ("the 2-of-3 vote of the independent speed pickups" if sig == "engine_speed"
+                   else "the expected charge air pressure (DD reference)")
+            msg = (f"{sig}: control sensor reads late (EDS): its loop would act through a dead time; the ECS runs on "
+                   f"{sub}, no correction factor")
+            self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": sig, "severity": "alarm",
+                        "message": msg, "failure": "delay"})
+            self._ams_external(t, f"{sig}_sensor_failure", sig, "alarm", msg)
+        self._detections_seen = len(dets)
 
     def _drift_failed_sensors(self, t: float) -> None:
         """A control sensor the EDS declared failed for its drift runs on its substitute from now on
