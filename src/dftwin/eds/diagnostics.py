@@ -1141,7 +1141,7 @@ class EngineDiagnostics(DriftCorrection):
             self._after_action(t)
             return
         follow = self._ewg_follow
-        if follow is not None and follow.verdict == "late":
+        if follow is not None and follow.verdict in ("late", "inconsistent"):
             self._ewg_late(t, sensor, events)
             return
         if follow is not None and follow.pending:
@@ -1197,9 +1197,15 @@ class EngineDiagnostics(DriftCorrection):
         return base
 
     def _ewg_late(self, t: float, sensor: str, events) -> None:
-        """The boost reading did not follow the turbocharger at the imposed EWG opening: a late reading."""
+        """The boost reading did not follow the turbocharger at the imposed EWG opening: a late reading.
+
+        Also when it moved against the turbocharger (verdict "inconsistent"): a live boost reading cannot
+        oppose the compressor, so the reading shows an earlier state of the engine (a long delay in a
+        loop that drifted: campaign seed 3001 C3001-0093, -0255: 27.5 s, a wrong factor 0.982 before), or
+        the turbocharger speed reading is wrong; either way the evidence for a factor is not conclusive."""
         f = self._ewg_follow
         label = self._label(sensor)
+        against = f.verdict == "inconsistent"
         self._ep.excluded.add(sensor)
         if sensor not in self._delay_reported and sensor not in self._failed_sensors():
             self._delay_reported.add(sensor)
@@ -1209,8 +1215,11 @@ class EngineDiagnostics(DriftCorrection):
             self._emit(events, t, "EDS", "detection", sensor, "warning",
                        f"{label} reads late: at the imposed EWG opening the turbocharger speed moved "
                        f"{_pct(f.witness_change)}, which moves the boost {_pct(f.expected_change)}, but the reading "
-                       f"moved {_pct(f.reading_change)} in {f.grace:g} s: a slow transmitter (damping, impulse line) "
-                       f"or signal delay; no correction (a delay is not a bias); {self.knowledge.maintenance(sensor)}",
+                       f"moved {_pct(f.reading_change)} in {f.grace:g} s"
+                       + (" (against the compressor: it shows an earlier state of the engine, or the turbocharger "
+                          "speed reading is wrong)" if against else "")
+                       + f": a slow transmitter (damping, impulse line) or signal delay; no correction (a delay is not "
+                       f"a bias); {self.knowledge.maintenance(sensor)}",
                        message=True, classification="sensor_abnormality", failure="delay")
         self._release(t, events, f"{label} does not follow the engine at the reference EWG opening: no correction; "
                                  "EWG controller re-activated", "ewg_reading_late")

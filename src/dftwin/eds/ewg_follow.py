@@ -16,7 +16,7 @@ square of its speed, ``p - p_in = c N^2`` (``data/protection.toml [boost_from_tu
 
 for the relative changes since the EWG was imposed, whatever the (unknown, few-percent) gain of
 either reading. Once the turbocharger speed reading has moved by ``witness_move`` the boost reading
-has ``grace`` seconds to show ``follow_ratio`` of the change the witness predicts (the receiver
+must show, ``grace`` seconds later, ``follow_ratio`` of the change the witness then predicts (the receiver
 fills in well under a second; the two readings pass through the same moving average). Then:
 
 - ``"follows"``: the reading is live; the test may wait as long as the judgement after a gas load
@@ -24,10 +24,12 @@ fills in well under a second; the two readings pass through the same moving aver
   exhaust temperatures to settle at the imposed opening;
 - ``"late"``: the reading does not follow the engine: no correction factor (a delay is not a bias);
   the EDS reports the sensor reading late;
-- ``"inconsistent"`` (the reading moved as far against the witness: a live boost reading cannot
-  oppose the compressor, so the turbocharger speed reading is suspect) and ``None`` (the witness
-  never moved enough, e.g. the loop's opening was already near the reference): the test keeps
-  its ordinary window.
+- ``"inconsistent"`` (the reading moved as far against the witness): a live boost reading cannot
+  oppose the compressor, so the reading shows an earlier state of the engine (a delay longer than
+  the loop's drift: campaign seed 3001 C3001-0255, 27.5 s, had earned a factor of 0.982) or the
+  turbocharger speed reading is wrong; the evidence is not conclusive: treated as ``"late"``;
+- ``None`` (the witness never moved enough, e.g. the loop's opening was already near the
+  reference): the test keeps its ordinary window.
 
 Numbers: ``data/eds.toml [ewg_test]``.
 """
@@ -72,7 +74,6 @@ class BoostFollowCheck:
         """No test running."""
         self._p0 = self._n0 = math.nan
         self._t_move: float | None = None
-        self._best = 0.0
         self.verdict: str | None = None
         self.witness_change = math.nan  # relative change of the turbocharger speed reading [-]
         self.expected_change = math.nan  # relative boost change the witness predicts [-]
@@ -117,16 +118,16 @@ class BoostFollowCheck:
             self._t_move = t
         expected = 2.0 * (1.0 - self.inlet_pressure / self._p0) * dn
         share = dp / expected if expected != 0.0 else 0.0
-        if share > self._best:
-            self._best = share
-            self.witness_change, self.expected_change, self.reading_change = dn, expected, dp
-        if share >= self.follow_ratio:
-            self.verdict = "follows"
-        elif t - self._t_move >= self.grace:
-            self.witness_change, self.expected_change, self.reading_change = dn, expected, dp
-            # late: the reading stayed where it was; one that moved as far the other way is not late
-            # (a live reading cannot oppose the compressor: the witness itself is then suspect)
-            self.verdict = "late" if abs(dp) < self.follow_ratio * abs(expected) else "inconsistent"
+        self.witness_change, self.expected_change, self.reading_change = dn, expected, dp
+        if t - self._t_move >= self.grace:
+            # judged once, at the end of the grace time, when the witness has moved by its full step: at the
+            # instant it first moves by witness_move the predicted change (~0.5 %) is no larger than the
+            # reading's own wander (a late reading of a drifting loop passed on one sample, C3001-0255)
+            if share >= self.follow_ratio:
+                self.verdict = "follows"
+            else:
+                # late: the reading stayed where it was; "inconsistent": it moved as far the other way
+                self.verdict = "late" if abs(dp) < self.follow_ratio * abs(expected) else "inconsistent"
         return self.verdict
 
 
