@@ -30,6 +30,7 @@ See ``docs/eds.md`` for the flowchart in words and the state diagram.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -294,6 +295,7 @@ class EngineDiagnostics(DriftCorrection):
         self._ref, self._ma_val, self._ec, self._rd = nanv, nanv.copy(), nanv.copy(), nanv.copy()
         self._active = np.zeros(n, bool)
         self._nans = [_NAN] * n
+        self._getter = operator.itemgetter(*self.names) if n > 1 else None  # (_array's fast path)
         self._sd = None
         self._bands = None
         self._checkable_cache: dict = {}
@@ -316,8 +318,7 @@ class EngineDiagnostics(DriftCorrection):
         """
         events: list[dict] = []
         try:
-            with np.errstate(all="ignore"):  # NaN / inf readings are expected and classified
-                self._update(float(t), readings, conditions, actuators or {}, events)
+            self._update_quiet(float(t), readings, conditions, actuators or {}, events)
         except Exception as exc:  # a bug must not stop the engine's loop: report it once, suspend
             if not self._internal_error:
                 self._internal_error = True
@@ -422,6 +423,15 @@ class EngineDiagnostics(DriftCorrection):
         return self.knowledge.label(sensor)
 
     # ================================================================== one cycle
+    def _update_quiet(self, t: float, readings, conditions, actuators, events) -> None:
+        """:meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified.
+
+        (errstate as a decorator: the error state set per call, thread-safe, without building the
+        context manager each cycle: about 1 us less than a ``with`` block.)"""
+        self._update(t, readings, conditions, actuators, events)
+
+    _update_quiet = np.errstate(all="ignore")(_update_quiet)
+
     def _update(self, t: float, readings, conditions, actuators, events) -> None:
         if not math.isfinite(t):
             return
@@ -490,7 +500,7 @@ class EngineDiagnostics(DriftCorrection):
         mode_active = self._mode_active[mode_key]
 
         # ------------------------------------------------ readings, failures
-        v = _array(readings, names, self._nans)
+        v = _array(readings, names, self._nans, self._getter)
         fin = np.isfinite(v)
         code = None
         if np.count_nonzero(fin) != fin.size:
@@ -1553,8 +1563,16 @@ def _num(x) -> float:
         return _NAN
 
 
-def _array(d: Mapping, names, nans) -> np.ndarray:
-    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable)."""
+def _array(d: Mapping, names, nans, getter=None) -> np.ndarray:
+    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable).
+
+    ``getter``: ``operator.itemgetter(*names)`` (two or more names), the fast path for a plain
+    ``dict`` that holds every name (the same values; a missing one falls back to ``d.get``)."""
+    if getter is not None and type(d) is dict:
+        try:
+            return np.fromiter(getter(d), float, len(names))
+        except Exception:  # noqa: BLE001 - a name missing or a value unusable: the general path below
+            pass
     try:
         return np.fromiter(map(d.get, names, nans), float, len(names))
     except AttributeError:

@@ -370,12 +370,15 @@ class ActuatorMonitor:
         self.since: dict[str, float] = {}     # error beyond threshold since
         self.good_since: dict[str, float] = {}
         self.faulty: dict[str, float] = {}    # name -> error at detection
+        self._limits: dict = {}               # name -> (threshold, response time), from cfg (per-cycle lookups)
 
     def update(self, t: float, actuators: Mapping, imposed: Mapping[str, float]) -> list[tuple[str, bool, float]]:
         """Check one cycle; return ``(name, now_faulty, error)`` for every change of state."""
         out = []
         if not actuators:
             return out
+        limits = self._limits
+        isfinite = math.isfinite
         for name, pair in actuators.items():
             try:
                 cmd, act = float(pair[0]), float(pair[1])
@@ -383,10 +386,16 @@ class ActuatorMonitor:
                 continue
             if name in imposed:
                 cmd = float(imposed[name])
-            if not (math.isfinite(cmd) and math.isfinite(act)):
+            if not (isfinite(cmd) and isfinite(act)):
                 continue
-            thr, resp = self.cfg.actuator_overrides.get(name, (self.cfg.actuator_threshold, self.cfg.actuator_response_time))
+            lim = limits.get(name)
+            if lim is None:
+                lim = limits[name] = self.cfg.actuator_overrides.get(
+                    name, (self.cfg.actuator_threshold, self.cfg.actuator_response_time))
+            thr, resp = lim
             err = act - cmd
+            if not (abs(err) > thr or name in self.since or name in self.faulty):
+                continue  # following its command, nothing pending: nothing to record
             if abs(err) > thr:
                 self.good_since.pop(name, None)
                 s = self.since.setdefault(name, t)

@@ -170,16 +170,16 @@ class LagMonitor:
                 for r, p, h in zip(self._rec, self._par, self._hist):
                     r[:] = [a for a, _ in h]
                     p[:] = [b for _, b in h]
-        vl = v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]  # (as float(v[i]), in one call)
-        for (i, j, _, _), r, p, h in zip(self.pairs, self._rec, self._par, self._hist):
-            a, b = vl[i], vl[j]
-            h.append((a, b))
-            if self._open:
-                r.append(a)
-                p.append(b)
-        if self._every:
-            for (i, j, _, _), lg in zip(self.pairs, self._long):
-                lg.append((vl[i], vl[j]))
+        item = v.item if isinstance(v, np.ndarray) else [float(x) for x in v].__getitem__  # (as float(v[i]))
+        opened = self._open
+        for (i, j, _, _), r, p, h, lg in zip(self.pairs, self._rec, self._par, self._hist, self._long or self._hist):
+            ab = (item(i), item(j))
+            h.append(ab)
+            if opened:
+                r.append(ab[0])
+                p.append(ab[1])
+            if self._every:
+                lg.append(ab)
         if self._open and t - self._since > self.window - 0.5 * self.cycle:
             out += self._judge()
             self._closed_t = t

@@ -59,9 +59,9 @@ class SteadyDetector:
         self.demand_since = math.nan
         #: Why the window last restarted or was violated (for the transient event).
         self.reason = "start"
-        # the proof path (see _provably_steady): the window's exact max / min per key from the prefix
-        # max / min of the block of `cycles` pushes being filled and the suffix max / min of the block
-        # before (van Herk / Gil-Werman), in Python floats; the window mean is bounded by them
+        # the proof path (see _provably_steady): bounds of the window's max / min per key from the block
+        # of `cycles` pushes before (its max / min, once per block) and the block being filled, in Python
+        # floats; the window mean is bounded by them
         self._spread_list = self.spread.tolist()
         # computed mean of n values in [lo, hi] (0 < lo): >= lo (1 - (n + 1) u), u = 2**-53, whatever the
         # order of the sum; a factor 4 to spare (and the rounding of lo x factor)
@@ -78,12 +78,11 @@ class SteadyDetector:
 
     def _reset_track(self) -> None:
         k = self.spread.shape[0]
-        self._pmax = [-math.inf] * k
-        self._pmin = [math.inf] * k
-        self._smax: list | None = None
-        self._smin: list | None = None
-        self._nan_until = [0] * k   # push count up to which the window holds a NaN of the key
-        self._inf_until = [0] * k   # ... an infinite value (then no proof: the plain test)
+        self._hi = [-math.inf] * k  # max / min per key over the last complete block and the block being filled
+        self._lo = [math.inf] * k
+        self._prev_bad = True       # no complete block before (or it held a NaN): no proof
+        self._cur_bad = False       # the block being filled holds a NaN
+        self._bounds_pass = False   # the spread test passes against the bounds _hi / _lo
 
     def update(self, t: float, load: float, mode: int, keys: np.ndarray) -> bool:
         """Push one cycle at engine time ``t``; True when the engine is steady now."""
@@ -122,62 +121,57 @@ class SteadyDetector:
         return True
 
     def _provably_steady(self, j: int, keys: np.ndarray) -> bool:
-        """Track the window's max / min; True when no key's spread can exceed its threshold.
+        """Track bounds of the window's max / min; True when no key's spread can exceed its threshold.
 
         The test :meth:`update` makes is ``(max - min) / max(|mean|, scale) > spread`` with the mean
-        of the window as numpy sums it. The max and min are exact here; the computed mean of values
-        in ``[min, max]`` lies in that interval within ``(n + 1)`` rounding units (``n`` = window
-        length), so ``max(lo (1 - 4 (n + 2) u), scale)`` with ``lo`` the smallest ``|value|`` the interval
-        allows is at most the test's denominator, and a spread within the threshold against it is
-        within it against the test's own (division rounds monotonically): the same result, proved.
-        A key with a NaN in the window passes the test (NaN compares false) as it does there. When
-        the proof fails (a transient, an infinite value, a zero denominator) the test is made as
-        written. ``j`` is the slot the row was pushed into; False while the window is not full."""
+        of the window as numpy sums it. The window (the last ``n`` pushes) lies within the last
+        complete block of ``n`` pushes (the buffer's slots 0 .. n-1 since the last reset) and the
+        block being filled, so ``hi`` / ``lo``, the max / min of those two blocks, bound the window's
+        max / min. The computed mean of values in ``[min, max]`` lies in that interval within
+        ``(n + 1)`` rounding units (``n`` = window length), so ``max(l (1 - 4 (n + 2) u), scale)``
+        with ``l`` the smallest ``|value|`` the interval ``[lo, hi]`` allows is at most the test's
+        denominator, ``hi - lo`` is at least the window's ``max - min``, and a spread within the
+        threshold against them is within it against the test's own (subtraction and division
+        round monotonically): the same result, proved. A NaN in either block, an infinite value
+        (its spread is not finite) or a zero denominator: no proof, the test is made as written.
+        Per cycle this costs one comparison per key while the reading stays within the bounds.
+        ``j`` is the slot the row was pushed into; False while the window is not full."""
         xs = keys.tolist()
-        n = self.buf.size
-        cnt = self.buf.count
-        pmax, pmin = self._pmax, self._pmin
-        if len(xs) != len(pmax):
+        hi, lo = self._hi, self._lo
+        if len(xs) != len(hi):
             return False
+        moved = False
         for i, x in enumerate(xs):
-            if x != x:
-                self._nan_until[i] = cnt + n - 1
-            elif not math.isfinite(x):
-                self._inf_until[i] = cnt + n - 1
-            else:
-                if x > pmax[i]:
-                    pmax[i] = x
-                if x < pmin[i]:
-                    pmin[i] = x
-        ok = cnt >= n
-        if ok:
-            last = j == n - 1  # the window is this block
-            smax, smin = self._smax, self._smin
-            for i in range(len(xs)):
-                if cnt <= self._nan_until[i]:
-                    continue  # NaN in the window: the key passes
-                if cnt <= self._inf_until[i]:
-                    ok = False
-                    break
-                if last:
-                    mx, mn = pmax[i], pmin[i]
+            if not lo[i] <= x <= hi[i]:  # beyond the bounds, or NaN
+                if x != x:
+                    self._cur_bad = True
                 else:
-                    a, b = smax[j + 1][i], smin[j + 1][i]
-                    mx = a if a > pmax[i] else pmax[i]
-                    mn = b if b < pmin[i] else pmin[i]
-                lo = mn if mn > 0.0 else (-mx if mx < 0.0 else 0.0)
-                den = lo * self._mean_factor
-                sc = self._scale_list[i]
-                if den < sc:
-                    den = sc
-                if not (den > 0.0 and (mx - mn) / den <= self._spread_list[i]):
-                    ok = False
-                    break
-        if j == n - 1:  # a block is complete: its suffix max / min, a new prefix
-            d = self.buf.data[::-1]
-            self._smax = np.fmax.accumulate(d, axis=0)[::-1].tolist()
-            self._smin = np.fmin.accumulate(d, axis=0)[::-1].tolist()
-            k = len(pmax)
-            self._pmax = [-math.inf] * k
-            self._pmin = [math.inf] * k
-        return ok
+                    if x > hi[i]:
+                        hi[i] = x
+                    if x < lo[i]:
+                        lo[i] = x
+                    moved = True
+        n = self.buf.size
+        if j == n - 1:  # a block is complete (the whole buffer): its max / min are the bounds now
+            self._prev_bad = self._cur_bad
+            self._cur_bad = False
+            if not self._prev_bad:
+                d = self.buf.data
+                self._hi = _max(d, 0).tolist()
+                self._lo = _min(d, 0).tolist()
+            moved = True
+        if moved:
+            self._bounds_pass = self._bounds_test()
+        return self.buf.count >= n and self._bounds_pass and not (self._prev_bad or self._cur_bad)
+
+    def _bounds_test(self) -> bool:
+        """The spread test against the bounds ``hi`` / ``lo`` (see :meth:`_provably_steady`)."""
+        f = self._mean_factor
+        for mx, mn, sc, thr in zip(self._hi, self._lo, self._scale_list, self._spread_list):
+            low = mn if mn > 0.0 else (-mx if mx < 0.0 else 0.0)
+            den = low * f
+            if den < sc:
+                den = sc
+            if not (den > 0.0 and (mx - mn) / den <= thr):
+                return False
+        return True
