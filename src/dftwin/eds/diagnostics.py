@@ -141,6 +141,8 @@ class EngineDiagnostics(DriftCorrection):
                  action_interval: float | None = None) -> None:
         self.model = model
         self._pred_key: tuple | None = None
+        self._cond_key: tuple | None = None  # the last cycle's raw conditions and their (load, mode)
+        self._cond_load_mode = (_NAN, 0)
         self._pred: tuple = ({}, {})
         ek_path = None
         if isinstance(config, EdsConfig):
@@ -288,6 +290,7 @@ class EngineDiagnostics(DriftCorrection):
         self._skip_rate = False  # set by an action: the next cycle skips the rate-of-change check
         self._extrapolated = False
         self._reported = np.zeros(n, np.int8)
+        self._reported_zero = self._reported  # (an array of reported zones known to be all normal: never written to)
         self._internal_error = False
         self._t = math.nan
         self._mode = 0
@@ -305,8 +308,10 @@ class EngineDiagnostics(DriftCorrection):
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
         self._den2 = np.empty((2, n))  # EC / RD denominators of the cycle (_update)
+        self._den2_0 = self._den2[0]   # (its row 0, a view)
         self._den2_ref: np.ndarray | None = None
         self._zero_level = np.zeros(n, np.int8)
+        self._all_true, self._all_false = np.ones(n, bool).tobytes(), np.zeros(n, bool).tobytes()
 
     # ================================================================== public
     def update(self, t: float, readings: Mapping[str, float], conditions: Mapping[str, float],
@@ -422,6 +427,19 @@ class EngineDiagnostics(DriftCorrection):
     def _label(self, sensor: str) -> str:
         return self.knowledge.label(sensor)
 
+    @property
+    def _active(self) -> np.ndarray:
+        """The parameters judged this cycle: in the mode, above their floor, finite EC, not failed or excluded."""
+        a = self._active_val
+        if a is None:  # (the cycle found nothing failed or excluded: base & finite EC, formed on the first read)
+            base, ec = self._active_src
+            a = self._active_val = base & np.isfinite(ec)
+        return a
+
+    @_active.setter
+    def _active(self, value: np.ndarray) -> None:
+        self._active_val = value
+
     # ================================================================== one cycle
     def _update_quiet(self, t: float, readings, conditions, actuators, events) -> None:
         """:meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified.
@@ -440,11 +458,19 @@ class EngineDiagnostics(DriftCorrection):
         names = self.names
         # ------------------------------------------------ conditions and reference
         try:
-            load = _num(conditions.get("load"))
-            mode_f = _num(conditions.get("mode"))
-        except AttributeError:
-            load = mode_f = _NAN
-        mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            ckey = tuple(map(conditions.get, _CONDITION_KEYS))
+        except Exception:  # noqa: BLE001 - no usable mapping: the general path below says why
+            ckey = None
+        if ckey is not None and ckey == self._cond_key:  # the same conditions as the last cycle: the same load, mode
+            load, mode = self._cond_load_mode
+        else:
+            try:
+                load = _num(conditions.get("load"))
+                mode_f = _num(conditions.get("mode"))
+            except AttributeError:
+                load = mode_f = _NAN
+            mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            self._cond_key, self._cond_load_mode = ckey, (load, mode)
         ref_ok = False
         vals: Mapping = {}
         std: Mapping = {}
@@ -452,7 +478,7 @@ class EngineDiagnostics(DriftCorrection):
             try:
                 # the DD prediction is a pure function of the 7 conditions: at constant conditions
                 # (the steady state the EDS judges) the last one is reused, exactly
-                key = tuple(map(conditions.get, _CONDITION_KEYS))
+                key = ckey if ckey is not None else tuple(map(conditions.get, _CONDITION_KEYS))
                 if key == self._pred_key:
                     vals, std = self._pred
                     reused = True
@@ -460,7 +486,7 @@ class EngineDiagnostics(DriftCorrection):
                     vals, std = self.model.predict_one(conditions)
                     self._pred_key, self._pred = key, (vals, std)
                     reused = False
-                ref_ok = isinstance(vals, Mapping)
+                ref_ok = type(vals) is dict or isinstance(vals, Mapping)
             except Exception as exc:  # the model refuses these conditions: no judgement
                 reason = f"{type(exc).__name__}: {exc}"
             else:
@@ -503,7 +529,7 @@ class EngineDiagnostics(DriftCorrection):
         v = _array(readings, names, self._nans, self._getter)
         fin = np.isfinite(v)
         code = None
-        if np.count_nonzero(fin) != fin.size:
+        if fin.tobytes() != self._all_true:  # (a bytes comparison: a fraction of count_nonzero's cost)
             code = np.zeros(len(names), np.int8)
             for i in np.flatnonzero(~fin):
                 code[i] = MISSING if not isinstance(readings, Mapping) or names[i] not in readings else NAN
@@ -563,20 +589,23 @@ class EngineDiagnostics(DriftCorrection):
         if self._den2_ref is not ref:
             den[1] = ref
             self._den2_ref = ref
-        np.add(ref, ma, out=den[0])
-        np.multiply(den[0], 0.5, out=den[0])
-        q = diff / den
-        ec = np.abs(q[0])
-        rd = q[1]
+        den0 = self._den2_0
+        np.add(ref, ma, out=den0)
+        np.multiply(den0, 0.5, out=den0)
+        ec, rd = diff / den
+        ec = np.abs(ec)
         bk = mode_key
         if self._base_active_key != bk:  # parameters judged here (mode, floor): fixed while the reference is
             self._base_active = mode_active & (np.abs(ref) > self._floor)
             self._base_active_key = bk
-        active = self._base_active & np.isfinite(ec)
-        if self._fail._any_failed:
-            active &= self._fail.failed == 0
-        if self._status_failed or self._noisy:
-            active &= ~self._excluded_mask()
+        if self._fail._any_failed or self._status_failed or self._noisy:
+            active = self._base_active & np.isfinite(ec)
+            if self._fail._any_failed:
+                active &= self._fail.failed == 0
+            if self._status_failed or self._noisy:
+                active &= ~self._excluded_mask()
+        else:  # nothing failed or excluded: base & finite EC, formed when read (the _active property)
+            active = None
         if sd is None:
             normal, warning = self._normal, self._warning
         elif self._bands is not None:
@@ -586,7 +615,9 @@ class EngineDiagnostics(DriftCorrection):
             warning = np.fmax(self._warning, normal)
             self._bands = (normal, warning)
         over = ec > normal
-        if np.count_nonzero(over):
+        if over.tobytes() != self._all_false:
+            if active is None:
+                active = self._base_active & np.isfinite(ec)
             level = over.view(np.int8) + (ec > warning).view(np.int8)
             signed = np.where(rd < 0, -level, level)
             signed *= active
@@ -596,7 +627,8 @@ class EngineDiagnostics(DriftCorrection):
             n_dev = 0
         self._lev.push_row(signed, n_dev > 0)
         self._rdbuf.push(rd)
-        self._ma_val, self._ec, self._rd, self._active, self._level = ma, ec, rd, active, level
+        self._ma_val, self._ec, self._rd, self._active_val, self._level = ma, ec, rd, active, level
+        self._active_src = (self._base_active, ec)
         if self.episode.state is Episode.EWG_TEST and self._ewg_follow is not None and self._ewg_follow_idx[1] is not None:
             self._ewg_follow.update(t, float(ma[self._ewg_follow_idx[0]]), float(ma[self._ewg_follow_idx[1]]))
 
@@ -614,7 +646,7 @@ class EngineDiagnostics(DriftCorrection):
                        "deviation from the DD reference at steady state: " + ", ".join(devs) + ": diagnosis started")
 
         # ------------------------------------------------ transient / steady
-        steady = self._steady.steady and ref_ok and self._lev.full
+        steady = self._steady.steady and ref_ok and self._lev.count >= self._lev.size  # (the zone window full)
         was = self.judgement.state
         target = judgement_target(ref_ok, steady)
         if target is not was:
@@ -635,11 +667,13 @@ class EngineDiagnostics(DriftCorrection):
         d = self._lev.data
         if self._delay_pending:
             self._delay_confirm(t, events)
-        if self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows and not np.count_nonzero(self._reported):
+        if (self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows
+                and (self._reported is self._reported_zero or not np.count_nonzero(self._reported))):
             # every active parameter normal over the whole window (the healthy fast path)
             self._det_since = None
             self._winner = None
-            self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
+            if self._drift.tracks:
+                self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
             if self.episode.state is not Episode.WATCHING:
                 self._end_episode(t, events)
             return
@@ -659,6 +693,8 @@ class EngineDiagnostics(DriftCorrection):
                            f"{names[i]}: {ZONE_NAMES[z]} zone (RD {_pct(self._rd[i])}, EC {self._ec[i] * 100:.1f} %)",
                            zone=ZONE_NAMES[z], deviation=float(self._rd[i]))
             self._reported = rep.astype(np.int8)
+            if not np.count_nonzero(self._reported):
+                self._reported_zero = self._reported
         if self.episode.state is Episode.EWG_TEST:
             self._imposing_step(t, events)
             return

@@ -129,7 +129,7 @@ class SensorFailureDetector:
             self._mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
             self._half = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (hi - lo), np.inf)
         self._one_sided = bool(np.any(np.isfinite(lo) ^ np.isfinite(hi)))  # then the plain comparison
-        self._rate_dt = math.nan
+        self._rate_dt = math.nan  # (the plain checks of tests/test_eds_fastpath_equivalence.py keep their limits here)
         self._rate_thr = rate
         self._any_failed = False
         self._responsive_idx = [int(i) for i in np.flatnonzero(self.responsive)]
@@ -139,17 +139,22 @@ class SensorFailureDetector:
         self._ref_tol = np.zeros(n)
         self._ck_obj: np.ndarray | None = None
         self._ck_mask = np.zeros(n, bool)
-        # the per-cycle tests in one pass over a (2, n) stack: row 0 the reading less the range midpoint
+        # the per-cycle tests in one pass over a (3, n) stack: row 0 the reading less the range midpoint
         # (out of range: |.| > half span), row 1 its change since the last cycle (rate: |.| > max_rate dt +
-        # noise step); the rows of a noise block (frozen_cycles) are kept for the sign-flip count at its end
-        self._offs = np.vstack((self._mid, np.full(n, np.nan)))
+        # noise step), row 2 the change again (moved: |.| > 0, the test of a healthy noisy reading); the
+        # healthy noisy cycle is one comparison of the flags' bytes with the pattern of rows 0, 1 all False
+        # and row 2 all True. The rows of a noise block (frozen_cycles) are kept for the sign-flip count at its end
+        self._offs = np.vstack((self._mid, np.full(n, np.nan), np.full(n, np.nan)))
         self.last = self._offs[1]  # the last reading (a view: written in place every cycle)
-        self._lim_norate = np.vstack((np.full(n, np.inf) if self._one_sided else self._half, np.full(n, np.inf)))
-        self._lim = self._lim_norate.copy()
+        self._lim_norate = np.vstack((np.full(n, np.inf) if self._one_sided else self._half, np.full(n, np.inf),
+                                      np.zeros(n)))
+        self._lim_of_dt: dict[float, np.ndarray] = {}  # cycle time -> its (3, n) limits (update)
+        self._healthy_flags = np.vstack((np.zeros((2, n), bool), np.ones(n, bool))).tobytes()
         # (the changes are kept in chunks of at most _CHUNK cycles: a frozen window of days, as the
         # log path sets to turn the test off, must not allocate its whole length)
-        self._chunk = np.zeros((min(self.frozen_cycles, _CHUNK), 2, n))
+        self._chunk = np.zeros((min(self.frozen_cycles, _CHUNK), 3, n))
         self._ci = 0  # rows of the chunk filled
+        self._chunk_rows = [(r, r[1]) for r in self._chunk]  # (row, its change row) views of each chunk row
         self._flips = np.zeros(n, dtype=np.int64)  # sign reversals and changes of the block so far
         self._steps = np.zeros(n, dtype=np.int64)
         # Quiet cycles: the same readings as the last cycle stayed exactly constant, the reference and the
@@ -160,6 +165,8 @@ class SensorFailureDetector:
         # deferred (``_pending`` cycles, added when a cycle is not quiet or the counters are read).
         self._moved_stale = False   # moved_n written after its last count (the load-responsive rule)
         self._same_prev = np.zeros(n, bool)
+        self._same_prev_any = False       # some reading stayed the same in the last cycle not quiet
+        self._none_same = np.zeros(n, bool)  # every reading moved (never written to)
         self._moved_prev = np.zeros(n, bool)
         self._ref_prev: np.ndarray | None = None
         self._ck_prev: np.ndarray | None = None
@@ -195,24 +202,37 @@ class SensorFailureDetector:
             reading was exactly constant across that change and for ``load_response_time`` s
             after it is frozen, also when it never showed noise.
         """
-        w = self._chunk[self._ci]
-        np.subtract(v, self._offs, out=w)  # (v - midpoint, v - last reading)
-        diff = w[1]
+        w, diff = self._chunk_rows[self._ci]
+        np.subtract(v, self._offs, out=w)  # (v - midpoint, v - last reading, v - last reading)
         dt = t - self.last_t
         rate_on = not skip_rate and dt > 0.0
-        if rate_on and dt != self._rate_dt:
-            self._rate_dt, self._rate_thr = dt, self.max_rate * dt + self.rate_noise_step
-            self._lim[1] = self._rate_thr
-        flag = np.abs(w) > (self._lim if rate_on else self._lim_norate)  # NaN: False
-        n_flag = np.count_nonzero(flag)
+        if rate_on:
+            # the limits of the cycle time dt (a loop's clock gives a few distinct float steps: kept per step)
+            lim = self._lim_of_dt.get(dt)
+            if lim is None:
+                if len(self._lim_of_dt) >= 32:
+                    self._lim_of_dt.clear()
+                lim = self._lim_norate.copy()
+                lim[1] = self.max_rate * dt + self.rate_noise_step
+                self._lim_of_dt[dt] = lim
+        else:
+            lim = self._lim_norate
+        flag = np.abs(w) > lim  # NaN: False
+        if flag.tobytes() == self._healthy_flags and not self._same_prev_any:
+            # in range, no implausible rate, every reading moved (as in the last cycle not quiet)
+            n_flag = 0
+            same = self._none_same  # (read only)
+            quiet = self._quiet_ok and ref is self._ref_prev and checkable is self._ck_prev
+        else:
+            n_flag = np.count_nonzero(flag[:2])
+            # frozen: count of cycles the reading stayed exactly the same
+            same = diff == 0.0
+            quiet = (self._quiet_ok and ref is self._ref_prev and checkable is self._ck_prev
+                     and not np.count_nonzero(same ^ self._same_prev))
         oor1 = None
         if self._one_sided:
             oor1 = (v < self.lo) | (v > self.hi)
             n_flag += np.count_nonzero(oor1)
-        # frozen: count of cycles the reading stayed exactly the same
-        same = diff == 0.0
-        quiet = (self._quiet_ok and ref is self._ref_prev and checkable is self._ck_prev
-                 and not np.count_nonzero(same ^ self._same_prev))
         # noise: fraction of sign reversals of the differences, judged every frozen window
         self._count += 1
         self._ci += 1
@@ -222,7 +242,7 @@ class SensorFailureDetector:
             self._noise_block()
             self._count = 0
             quiet = False  # (the noise judgement may have changed)
-        self._offs[1] = v
+        self._offs[1:] = v
         self.last_t = t
         if quiet:
             self._pending += 1
@@ -323,6 +343,7 @@ class SensorFailureDetector:
                 frozen &= ~((v == self.sat_lo) | (v == self.sat_hi))
         # may the next cycles be quiet (see __init__)
         self._same_prev = same
+        self._same_prev_any = bool(n_same)
         self._moved_prev = moved_mask = moved if moved is not None else np.zeros(same.shape, bool)
         self._ref_prev, self._ck_prev = ref, checkable
         # (a constant checkable sensor that never showed noise and whose reference has not moved stays

@@ -145,6 +145,9 @@ class LagMonitor:
         n_long = int(round((self.window + self.max_lag) / self.cycle)) + 1
         self._long = [deque(maxlen=n_long) for _ in self.pairs] if self._every else []
         self._cycles = 0
+        #: per pair (sensor index, partner index, its recordings and histories): the per-cycle loop of update
+        self._slots = [(i, j, r, p, h, lg) for (i, j, _, _), r, p, h, lg
+                       in zip(self.pairs, self._rec, self._par, self._hist, self._long or self._hist)]
         self._closed_t = -math.inf  # end of the last load-change window [s]
         #: Start times of the windows judged between load changes (for the message) [s].
         self.between_changes: set[float] = set()
@@ -172,7 +175,7 @@ class LagMonitor:
                     p[:] = [b for _, b in h]
         item = v.item if isinstance(v, np.ndarray) else [float(x) for x in v].__getitem__  # (as float(v[i]))
         opened = self._open
-        for (i, j, _, _), r, p, h, lg in zip(self.pairs, self._rec, self._par, self._hist, self._long or self._hist):
+        for i, j, r, p, h, lg in self._slots:
             ab = (item(i), item(j))
             h.append(ab)
             if opened:

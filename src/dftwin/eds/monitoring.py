@@ -62,8 +62,10 @@ class RingBuffer:
         self.count = 0
 
     def push(self, row) -> None:
-        self.data[self.pos] = row
-        self.pos = (self.pos + 1) % self.size
+        p = self.pos
+        self.data[p] = row
+        p += 1
+        self.pos = p if p < self.size else 0
         self.count += 1
 
     @property
@@ -107,10 +109,11 @@ class ZoneRing(RingBuffer):
         """Push ``row``; ``nonzero`` must say whether it has a non-zero entry (the caller knows)."""
         p = self.pos
         was = self._nz[p]
-        nonzero = bool(nonzero)
         if nonzero or was:
+            nonzero = bool(nonzero)
             self.data[p] = row
-        self._nz[p] = nonzero
-        self.nonzero_rows += int(nonzero) - int(was)
-        self.pos = (p + 1) % self.size
+            self._nz[p] = nonzero
+            self.nonzero_rows += int(nonzero) - int(was)
+        p += 1
+        self.pos = p if p < self.size else 0
         self.count += 1

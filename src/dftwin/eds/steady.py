@@ -82,7 +82,8 @@ class SteadyDetector:
         self._lo = [math.inf] * k
         self._prev_bad = True       # no complete block before (or it held a NaN): no proof
         self._cur_bad = False       # the block being filled holds a NaN
-        self._bounds_pass = False   # the spread test passes against the bounds _hi / _lo
+        self._key_pass = [False] * k  # per key: the spread test passes against the bounds _hi / _lo
+        self._n_fail = k              # keys whose test against the bounds fails
 
     def update(self, t: float, load: float, mode: int, keys: np.ndarray) -> bool:
         """Push one cycle at engine time ``t``; True when the engine is steady now."""
@@ -98,10 +99,11 @@ class SteadyDetector:
             self.demand_since = t
             self.restart(reason)
             self.restarted = True
-        j = self.buf.pos
-        self.buf.push(keys)
+        buf = self.buf
+        j = buf.pos
+        buf.push(keys)
         proved = self._provably_steady(j, keys)
-        if not self.buf.full:
+        if buf.count < buf.size:  # (not full)
             self.steady = False
             return False
         if proved:
@@ -140,7 +142,6 @@ class SteadyDetector:
         hi, lo = self._hi, self._lo
         if len(xs) != len(hi):
             return False
-        moved = False
         for i, x in enumerate(xs):
             if not lo[i] <= x <= hi[i]:  # beyond the bounds, or NaN
                 if x != x:
@@ -150,7 +151,7 @@ class SteadyDetector:
                         hi[i] = x
                     if x < lo[i]:
                         lo[i] = x
-                    moved = True
+                    self._retest(i)
         n = self.buf.size
         if j == n - 1:  # a block is complete (the whole buffer): its max / min are the bounds now
             self._prev_bad = self._cur_bad
@@ -159,19 +160,19 @@ class SteadyDetector:
                 d = self.buf.data
                 self._hi = _max(d, 0).tolist()
                 self._lo = _min(d, 0).tolist()
-            moved = True
-        if moved:
-            self._bounds_pass = self._bounds_test()
-        return self.buf.count >= n and self._bounds_pass and not (self._prev_bad or self._cur_bad)
+            for i in range(len(xs)):
+                self._retest(i)
+        return not self._n_fail and self.buf.count >= n and not (self._prev_bad or self._cur_bad)
 
-    def _bounds_test(self) -> bool:
-        """The spread test against the bounds ``hi`` / ``lo`` (see :meth:`_provably_steady`)."""
-        f = self._mean_factor
-        for mx, mn, sc, thr in zip(self._hi, self._lo, self._scale_list, self._spread_list):
-            low = mn if mn > 0.0 else (-mx if mx < 0.0 else 0.0)
-            den = low * f
-            if den < sc:
-                den = sc
-            if not (den > 0.0 and (mx - mn) / den <= thr):
-                return False
-        return True
+    def _retest(self, i: int) -> None:
+        """The spread test of key ``i`` against its bounds ``hi`` / ``lo`` (see :meth:`_provably_steady`)."""
+        mx, mn = self._hi[i], self._lo[i]
+        low = mn if mn > 0.0 else (-mx if mx < 0.0 else 0.0)
+        den = low * self._mean_factor
+        sc = self._scale_list[i]
+        if den < sc:
+            den = sc
+        ok = den > 0.0 and (mx - mn) / den <= self._spread_list[i]
+        if ok is not self._key_pass[i]:
+            self._key_pass[i] = ok
+            self._n_fail += -1 if ok else 1
