@@ -99,7 +99,8 @@ def time_parts(model, rows: list[dict], cond: dict, acts: dict, warmup: int = 10
     from dftwin.eds import diagnostics, failures, lag, monitoring, noise_check, steady
 
     parts = [(diagnostics.EngineDiagnostics, "_update"), (failures.SensorFailureDetector, "update"),
-             (steady.SteadyDetector, "update"), (monitoring.RingBuffer, "push"), (monitoring.ZoneRing, "push_row"),
+             (steady.SteadyDetector, "update"), (monitoring.RingBuffer, "push"), (monitoring.RingBuffer, "push_mean"),
+             (monitoring.ZoneRing, "push_row"),
              (monitoring.RingBuffer, "mean"), (noise_check.NoiseVarianceTest, "push"),
              (failures.ActuatorMonitor, "update"), (lag.LagMonitor, "update"), (diagnostics.EngineDiagnostics, "_judge"),
              (diagnostics.EngineDiagnostics, "_noise_check")]

@@ -568,8 +568,7 @@ class EngineDiagnostics(DriftCorrection):
                 mode != self._steady.mode or not abs(load - self._steady.load) <= cfg.load_tolerance):
             self._release(t, events, f"{'mode' if mode != self._steady.mode else 'load'} changed while imposing: "
                                      "EWG controller re-activated, boost pressure check abandoned", "ewg_demand_changed")
-        self._ma.push(v)
-        ma = self._ma.mean()
+        ma = self._ma.push_mean(v)
         self._steady.update(t, load, mode, ma[self._key_idx])
         if self._first_demand is None:
             self._first_demand = self._steady.demand_since

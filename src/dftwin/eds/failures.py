@@ -146,6 +146,7 @@ class SensorFailureDetector:
         # and row 2 all True. The rows of a noise block (frozen_cycles) are kept for the sign-flip count at its end
         self._offs = np.vstack((self._mid, np.full(n, np.nan), np.full(n, np.nan)))
         self.last = self._offs[1]  # the last reading (a view: written in place every cycle)
+        self._offs_tail = self._offs[1:]  # (rows 1 and 2: a view)
         self._lim_norate = np.vstack((np.full(n, np.inf) if self._one_sided else self._half, np.full(n, np.inf),
                                       np.zeros(n)))
         self._lim_of_dt: dict[float, np.ndarray] = {}  # cycle time -> its (3, n) limits (update)
@@ -154,6 +155,7 @@ class SensorFailureDetector:
         # log path sets to turn the test off, must not allocate its whole length)
         self._chunk = np.zeros((min(self.frozen_cycles, _CHUNK), 3, n))
         self._ci = 0  # rows of the chunk filled
+        self._chunk_n = self._chunk.shape[0]
         self._chunk_rows = [(r, r[1]) for r in self._chunk]  # (row, its change row) views of each chunk row
         self._flips = np.zeros(n, dtype=np.int64)  # sign reversals and changes of the block so far
         self._steps = np.zeros(n, dtype=np.int64)
@@ -236,13 +238,13 @@ class SensorFailureDetector:
         # noise: fraction of sign reversals of the differences, judged every frozen window
         self._count += 1
         self._ci += 1
-        if self._ci == self._chunk.shape[0] or self._count >= self.frozen_cycles:
+        if self._ci == self._chunk_n or self._count >= self.frozen_cycles:
             self._count_flips()
         if self._count >= self.frozen_cycles:
             self._noise_block()
             self._count = 0
             quiet = False  # (the noise judgement may have changed)
-        self._offs[1:] = v
+        np.copyto(self._offs_tail, v)  # (the last reading, rows 1 and 2)
         self.last_t = t
         if quiet:
             self._pending += 1
@@ -405,7 +407,7 @@ class ActuatorMonitor:
                 cmd, act = float(pair[0]), float(pair[1])
             except (TypeError, ValueError, IndexError, KeyError):
                 continue
-            if name in imposed:
+            if imposed and name in imposed:
                 cmd = float(imposed[name])
             if not (isfinite(cmd) and isfinite(act)):
                 continue

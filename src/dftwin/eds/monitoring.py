@@ -76,6 +76,16 @@ class RingBuffer:
         """The filled rows (a view when full)."""
         return self.data if self.count >= self.size else self.data[: self.count]
 
+    def push_mean(self, row) -> np.ndarray:
+        """:meth:`push` then :meth:`mean` (one call of the per-cycle path)."""
+        p = self.pos
+        self.data[p] = row
+        p += 1
+        self.pos = p if p < self.size else 0
+        self.count += 1
+        n = self.count if self.count < self.size else self.size
+        return _sum(self.data, 0) / n if n == self.size else _sum(self.data[:n], 0) / n
+
     def mean(self) -> np.ndarray:
         """Mean over the filled rows (NaN in any row gives NaN in that column)."""
         n = min(self.count, self.size)
