@@ -307,9 +307,6 @@ class EngineDiagnostics(DriftCorrection):
         self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
-        self._den2 = np.empty((2, n))  # EC / RD denominators of the cycle (_update)
-        self._den2_0 = self._den2[0]   # (its row 0, a view)
-        self._den2_ref: np.ndarray | None = None
         self._zero_level = np.zeros(n, np.int8)
         self._all_true, self._all_false = np.ones(n, bool).tobytes(), np.zeros(n, bool).tobytes()
 
@@ -582,17 +579,13 @@ class EngineDiagnostics(DriftCorrection):
         if self._noise_enabled and self._cycles % 10 == 0:
             self._noise_check(t, events)
         diff = ma - ref
-        # EC = |diff / (0.5 (ref + ma))| and RD = diff / ref in one division over a (2, n) denominator
-        # (|a| / |b| == |a / b| exactly in IEEE arithmetic; row 1 holds the reference while it is the same)
-        den = self._den2
-        if self._den2_ref is not ref:
-            den[1] = ref
-            self._den2_ref = ref
-        den0 = self._den2_0
-        np.add(ref, ma, out=den0)
-        np.multiply(den0, 0.5, out=den0)
-        ec, rd = diff / den
-        ec = np.abs(ec)
+        # EC = |diff / (0.5 (ref + ma))| (|a| / |b| == |a / b| exactly in IEEE arithmetic) and RD = diff / ref
+        # (two plain divisions: cheaper than one broadcast over a (2, n) denominator)
+        ec = ref + ma
+        ec *= 0.5
+        np.divide(diff, ec, out=ec)
+        np.abs(ec, out=ec)
+        rd = diff / ref
         bk = mode_key
         if self._base_active_key != bk:  # parameters judged here (mode, floor): fixed while the reference is
             self._base_active = mode_active & (np.abs(ref) > self._floor)

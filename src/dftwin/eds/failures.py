@@ -150,7 +150,9 @@ class SensorFailureDetector:
         self._lim_norate = np.vstack((np.full(n, np.inf) if self._one_sided else self._half, np.full(n, np.inf),
                                       np.zeros(n)))
         self._lim_of_dt: dict[float, np.ndarray] = {}  # cycle time -> its (3, n) limits (update)
-        self._healthy_flags = np.vstack((np.zeros((2, n), bool), np.ones(n, bool))).tobytes()
+        # the flags of a healthy cycle: rows 0, 1 all False, row 2 where the last cycle not quiet saw a move
+        self._expect_flags = np.vstack((np.zeros((2, n), bool), np.ones(n, bool))).tobytes()
+        self._no_flags = bytes(2 * n)
         # (the changes are kept in chunks of at most _CHUNK cycles: a frozen window of days, as the
         # log path sets to turn the test off, must not allocate its whole length)
         self._chunk = np.zeros((min(self.frozen_cycles, _CHUNK), 3, n))
@@ -167,8 +169,6 @@ class SensorFailureDetector:
         # deferred (``_pending`` cycles, added when a cycle is not quiet or the counters are read).
         self._moved_stale = False   # moved_n written after its last count (the load-responsive rule)
         self._same_prev = np.zeros(n, bool)
-        self._same_prev_any = False       # some reading stayed the same in the last cycle not quiet
-        self._none_same = np.zeros(n, bool)  # every reading moved (never written to)
         self._moved_prev = np.zeros(n, bool)
         self._ref_prev: np.ndarray | None = None
         self._ck_prev: np.ndarray | None = None
@@ -220,10 +220,11 @@ class SensorFailureDetector:
         else:
             lim = self._lim_norate
         flag = np.abs(w) > lim  # NaN: False
-        if flag.tobytes() == self._healthy_flags and not self._same_prev_any:
-            # in range, no implausible rate, every reading moved (as in the last cycle not quiet)
+        if nonfinite_code is None and flag.tobytes() == self._expect_flags:
+            # in range, no implausible rate, the same readings moved as in the last cycle not quiet (a NaN
+            # change reads as not moved: the last reading was NaN only where that cycle's had moved)
             n_flag = 0
-            same = self._none_same  # (read only)
+            same = self._same_prev  # (the same values; read only)
             quiet = self._quiet_ok and ref is self._ref_prev and checkable is self._ck_prev
         else:
             n_flag = np.count_nonzero(flag[:2])
@@ -345,7 +346,7 @@ class SensorFailureDetector:
                 frozen &= ~((v == self.sat_lo) | (v == self.sat_hi))
         # may the next cycles be quiet (see __init__)
         self._same_prev = same
-        self._same_prev_any = bool(n_same)
+        self._expect_flags = self._no_flags + (~same).tobytes()
         self._moved_prev = moved_mask = moved if moved is not None else np.zeros(same.shape, bool)
         self._ref_prev, self._ck_prev = ref, checkable
         # (a constant checkable sensor that never showed noise and whose reference has not moved stays
