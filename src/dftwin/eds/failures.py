@@ -402,7 +402,7 @@ class ActuatorMonitor:
         if not actuators:
             return out
         limits = self._limits
-        isfinite = math.isfinite
+        since, faulty = self.since, self.faulty
         for name, pair in actuators.items():
             try:
                 cmd, act = float(pair[0]), float(pair[1])
@@ -410,16 +410,16 @@ class ActuatorMonitor:
                 continue
             if imposed and name in imposed:
                 cmd = float(imposed[name])
-            if not (isfinite(cmd) and isfinite(act)):
-                continue
             lim = limits.get(name)
             if lim is None:
                 lim = limits[name] = self.cfg.actuator_overrides.get(
                     name, (self.cfg.actuator_threshold, self.cfg.actuator_response_time))
             thr, resp = lim
             err = act - cmd
-            if not (abs(err) > thr or name in self.since or name in self.faulty):
-                continue  # following its command, nothing pending: nothing to record
+            if abs(err) <= thr and name not in since and name not in faulty:
+                continue  # following its command (both finite: a NaN or inf gives no such err), nothing pending
+            if not (math.isfinite(cmd) and math.isfinite(act)):
+                continue
             if abs(err) > thr:
                 self.good_since.pop(name, None)
                 s = self.since.setdefault(name, t)
