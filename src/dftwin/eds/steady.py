@@ -17,6 +17,7 @@ A key reading that is NaN (failed) is ignored by the spread test.
 from __future__ import annotations
 
 import math
+from operator import le as _le
 
 import numpy as np
 
@@ -142,7 +143,9 @@ class SteadyDetector:
         hi, lo = self._hi, self._lo
         if len(xs) != len(hi):
             return False
-        for i, x in enumerate(xs):
+        # (every key within its bounds: the common steady cycle, two loops in C)
+        inside = all(map(_le, lo, xs)) and all(map(_le, xs, hi))
+        for i, x in enumerate(() if inside else xs):
             if not lo[i] <= x <= hi[i]:  # beyond the bounds, or NaN
                 if x != x:
                     self._cur_bad = True
