@@ -98,7 +98,7 @@ def time_parts(model, rows: list[dict], cond: dict, acts: dict, warmup: int = 10
     """Median time of each part of the cycle [us] and its calls per cycle, over ``rows`` after ``warmup``."""
     from dftwin.eds import diagnostics, failures, lag, monitoring, noise_check, steady
 
-    parts = [(diagnostics.EngineDiagnostics, "_update"), (failures.SensorFailureDetector, "update"),
+    parts = [(diagnostics.EngineDiagnostics, "_update_quiet"), (failures.SensorFailureDetector, "update"),
              (steady.SteadyDetector, "update"), (monitoring.RingBuffer, "push"), (monitoring.RingBuffer, "push_mean"),
              (monitoring.ZoneRing, "push_row"),
              (monitoring.RingBuffer, "mean"), (noise_check.NoiseVarianceTest, "push"),

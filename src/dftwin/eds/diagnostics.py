@@ -438,15 +438,6 @@ class EngineDiagnostics(DriftCorrection):
         self._active_val = value
 
     # ================================================================== one cycle
-    def _update_quiet(self, t: float, readings, conditions, actuators, events) -> None:
-        """:meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified.
-
-        (errstate as a decorator: the error state set per call, thread-safe, without building the
-        context manager each cycle: about 1 us less than a ``with`` block.)"""
-        self._update(t, readings, conditions, actuators, events)
-
-    _update_quiet = np.errstate(all="ignore")(_update_quiet)
-
     def _update(self, t: float, readings, conditions, actuators, events) -> None:
         if not math.isfinite(t):
             return
@@ -653,10 +644,13 @@ class EngineDiagnostics(DriftCorrection):
                 self._remember_level(mode)
             self._judge(t, events)
 
+    #: :meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified
+    #: (errstate as a decorator: the error state set per call, thread-safe, without building the context
+    #: manager each cycle: about 1 us less than a ``with`` block)
+    _update_quiet = np.errstate(all="ignore")(_update)
+
     # ================================================================== judgement at steady state
     def _judge(self, t: float, events) -> None:
-        names = self.names
-        d = self._lev.data
         if self._delay_pending:
             self._delay_confirm(t, events)
         if (self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows
@@ -669,6 +663,8 @@ class EngineDiagnostics(DriftCorrection):
             if self.episode.state is not Episode.WATCHING:
                 self._end_episode(t, events)
             return
+        names = self.names
+        d = self._lev.data
         mn = d.min(axis=0)
         mx = d.max(axis=0)
         active = self._active

@@ -102,7 +102,9 @@ class SteadyDetector:
             self.restarted = True
         buf = self.buf
         j = buf.pos
-        buf.push(keys)
+        buf.data[j] = keys  # (RingBuffer.push, inline)
+        buf.pos = j + 1 if j + 1 < buf.size else 0
+        buf.count += 1
         proved = self._provably_steady(j, keys)
         if buf.count < buf.size:  # (not full)
             self.steady = False
