@@ -646,7 +646,7 @@ class EngineDiagnostics(DriftCorrection):
 
     #: :meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified
     #: (errstate as a decorator: the error state set per call, thread-safe, without building the context
-    #: manager each cycle: about 1 us less than a ``with`` block)
+    #: manager each cycle: about 1 us less than a ``with`` block; a subclass overriding ``_update`` wraps it again)
     _update_quiet = np.errstate(all="ignore")(_update)
 
     # ================================================================== judgement at steady state
