@@ -30,6 +30,7 @@ See ``docs/eds.md`` for the flowchart in words and the state diagram.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -140,6 +141,8 @@ class EngineDiagnostics(DriftCorrection):
                  action_interval: float | None = None) -> None:
         self.model = model
         self._pred_key: tuple | None = None
+        self._cond_key: tuple | None = None  # the last cycle's raw conditions and their (load, mode)
+        self._cond_load_mode = (_NAN, 0)
         self._pred: tuple = ({}, {})
         ek_path = None
         if isinstance(config, EdsConfig):
@@ -287,6 +290,7 @@ class EngineDiagnostics(DriftCorrection):
         self._skip_rate = False  # set by an action: the next cycle skips the rate-of-change check
         self._extrapolated = False
         self._reported = np.zeros(n, np.int8)
+        self._reported_zero = self._reported  # (an array of reported zones known to be all normal: never written to)
         self._internal_error = False
         self._t = math.nan
         self._mode = 0
@@ -294,6 +298,7 @@ class EngineDiagnostics(DriftCorrection):
         self._ref, self._ma_val, self._ec, self._rd = nanv, nanv.copy(), nanv.copy(), nanv.copy()
         self._active = np.zeros(n, bool)
         self._nans = [_NAN] * n
+        self._getter = operator.itemgetter(*self.names) if n > 1 else None  # (_array's fast path)
         self._sd = None
         self._bands = None
         self._checkable_cache: dict = {}
@@ -302,9 +307,8 @@ class EngineDiagnostics(DriftCorrection):
         self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
-        self._den2 = np.empty((2, n))  # EC / RD denominators of the cycle (_update)
-        self._den2_ref: np.ndarray | None = None
         self._zero_level = np.zeros(n, np.int8)
+        self._all_true, self._all_false = np.ones(n, bool).tobytes(), np.zeros(n, bool).tobytes()
 
     # ================================================================== public
     def update(self, t: float, readings: Mapping[str, float], conditions: Mapping[str, float],
@@ -316,8 +320,7 @@ class EngineDiagnostics(DriftCorrection):
         """
         events: list[dict] = []
         try:
-            with np.errstate(all="ignore"):  # NaN / inf readings are expected and classified
-                self._update(float(t), readings, conditions, actuators or {}, events)
+            self._update_quiet(float(t), readings, conditions, actuators or {}, events)
         except Exception as exc:  # a bug must not stop the engine's loop: report it once, suspend
             if not self._internal_error:
                 self._internal_error = True
@@ -421,6 +424,19 @@ class EngineDiagnostics(DriftCorrection):
     def _label(self, sensor: str) -> str:
         return self.knowledge.label(sensor)
 
+    @property
+    def _active(self) -> np.ndarray:
+        """The parameters judged this cycle: in the mode, above their floor, finite EC, not failed or excluded."""
+        a = self._active_val
+        if a is None:  # (the cycle found nothing failed or excluded: base & finite EC, formed on the first read)
+            base, ec = self._active_src
+            a = self._active_val = base & np.isfinite(ec)
+        return a
+
+    @_active.setter
+    def _active(self, value: np.ndarray) -> None:
+        self._active_val = value
+
     # ================================================================== one cycle
     def _update(self, t: float, readings, conditions, actuators, events) -> None:
         if not math.isfinite(t):
@@ -430,11 +446,19 @@ class EngineDiagnostics(DriftCorrection):
         names = self.names
         # ------------------------------------------------ conditions and reference
         try:
-            load = _num(conditions.get("load"))
-            mode_f = _num(conditions.get("mode"))
-        except AttributeError:
-            load = mode_f = _NAN
-        mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            ckey = tuple(map(conditions.get, _CONDITION_KEYS))
+        except Exception:  # noqa: BLE001 - no usable mapping: the general path below says why
+            ckey = None
+        if ckey is not None and ckey == self._cond_key:  # the same conditions as the last cycle: the same load, mode
+            load, mode = self._cond_load_mode
+        else:
+            try:
+                load = _num(conditions.get("load"))
+                mode_f = _num(conditions.get("mode"))
+            except AttributeError:
+                load = mode_f = _NAN
+            mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            self._cond_key, self._cond_load_mode = ckey, (load, mode)
         ref_ok = False
         vals: Mapping = {}
         std: Mapping = {}
@@ -442,7 +466,7 @@ class EngineDiagnostics(DriftCorrection):
             try:
                 # the DD prediction is a pure function of the 7 conditions: at constant conditions
                 # (the steady state the EDS judges) the last one is reused, exactly
-                key = tuple(map(conditions.get, _CONDITION_KEYS))
+                key = ckey if ckey is not None else tuple(map(conditions.get, _CONDITION_KEYS))
                 if key == self._pred_key:
                     vals, std = self._pred
                     reused = True
@@ -450,7 +474,7 @@ class EngineDiagnostics(DriftCorrection):
                     vals, std = self.model.predict_one(conditions)
                     self._pred_key, self._pred = key, (vals, std)
                     reused = False
-                ref_ok = isinstance(vals, Mapping)
+                ref_ok = type(vals) is dict or isinstance(vals, Mapping)
             except Exception as exc:  # the model refuses these conditions: no judgement
                 reason = f"{type(exc).__name__}: {exc}"
             else:
@@ -490,10 +514,10 @@ class EngineDiagnostics(DriftCorrection):
         mode_active = self._mode_active[mode_key]
 
         # ------------------------------------------------ readings, failures
-        v = _array(readings, names, self._nans)
+        v = _array(readings, names, self._nans, self._getter)
         fin = np.isfinite(v)
         code = None
-        if np.count_nonzero(fin) != fin.size:
+        if fin.tobytes() != self._all_true:  # (a bytes comparison: a fraction of count_nonzero's cost)
             code = np.zeros(len(names), np.int8)
             for i in np.flatnonzero(~fin):
                 code[i] = MISSING if not isinstance(readings, Mapping) or names[i] not in readings else NAN
@@ -532,8 +556,7 @@ class EngineDiagnostics(DriftCorrection):
                 mode != self._steady.mode or not abs(load - self._steady.load) <= cfg.load_tolerance):
             self._release(t, events, f"{'mode' if mode != self._steady.mode else 'load'} changed while imposing: "
                                      "EWG controller re-activated, boost pressure check abandoned", "ewg_demand_changed")
-        self._ma.push(v)
-        ma = self._ma.mean()
+        ma = self._ma.push_mean(v)
         self._steady.update(t, load, mode, ma[self._key_idx])
         if self._first_demand is None:
             self._first_demand = self._steady.demand_since
@@ -547,26 +570,25 @@ class EngineDiagnostics(DriftCorrection):
         if self._noise_enabled and self._cycles % 10 == 0:
             self._noise_check(t, events)
         diff = ma - ref
-        # EC = |diff / (0.5 (ref + ma))| and RD = diff / ref in one division over a (2, n) denominator
-        # (|a| / |b| == |a / b| exactly in IEEE arithmetic; row 1 holds the reference while it is the same)
-        den = self._den2
-        if self._den2_ref is not ref:
-            den[1] = ref
-            self._den2_ref = ref
-        np.add(ref, ma, out=den[0])
-        np.multiply(den[0], 0.5, out=den[0])
-        q = diff / den
-        ec = np.abs(q[0])
-        rd = q[1]
+        # EC = |diff / (0.5 (ref + ma))| (|a| / |b| == |a / b| exactly in IEEE arithmetic) and RD = diff / ref
+        # (two plain divisions: cheaper than one broadcast over a (2, n) denominator)
+        ec = ref + ma
+        ec *= 0.5
+        np.divide(diff, ec, out=ec)
+        np.abs(ec, out=ec)
+        rd = diff / ref
         bk = mode_key
         if self._base_active_key != bk:  # parameters judged here (mode, floor): fixed while the reference is
             self._base_active = mode_active & (np.abs(ref) > self._floor)
             self._base_active_key = bk
-        active = self._base_active & np.isfinite(ec)
-        if self._fail._any_failed:
-            active &= self._fail.failed == 0
-        if self._status_failed or self._noisy:
-            active &= ~self._excluded_mask()
+        if self._fail._any_failed or self._status_failed or self._noisy:
+            active = self._base_active & np.isfinite(ec)
+            if self._fail._any_failed:
+                active &= self._fail.failed == 0
+            if self._status_failed or self._noisy:
+                active &= ~self._excluded_mask()
+        else:  # nothing failed or excluded: base & finite EC, formed when read (the _active property)
+            active = None
         if sd is None:
             normal, warning = self._normal, self._warning
         elif self._bands is not None:
@@ -576,7 +598,9 @@ class EngineDiagnostics(DriftCorrection):
             warning = np.fmax(self._warning, normal)
             self._bands = (normal, warning)
         over = ec > normal
-        if np.count_nonzero(over):
+        if over.tobytes() != self._all_false:
+            if active is None:
+                active = self._base_active & np.isfinite(ec)
             level = over.view(np.int8) + (ec > warning).view(np.int8)
             signed = np.where(rd < 0, -level, level)
             signed *= active
@@ -586,7 +610,8 @@ class EngineDiagnostics(DriftCorrection):
             n_dev = 0
         self._lev.push_row(signed, n_dev > 0)
         self._rdbuf.push(rd)
-        self._ma_val, self._ec, self._rd, self._active, self._level = ma, ec, rd, active, level
+        self._ma_val, self._ec, self._rd, self._active_val, self._level = ma, ec, rd, active, level
+        self._active_src = (self._base_active, ec)
         if self.episode.state is Episode.EWG_TEST and self._ewg_follow is not None and self._ewg_follow_idx[1] is not None:
             self._ewg_follow.update(t, float(ma[self._ewg_follow_idx[0]]), float(ma[self._ewg_follow_idx[1]]))
 
@@ -604,7 +629,7 @@ class EngineDiagnostics(DriftCorrection):
                        "deviation from the DD reference at steady state: " + ", ".join(devs) + ": diagnosis started")
 
         # ------------------------------------------------ transient / steady
-        steady = self._steady.steady and ref_ok and self._lev.full
+        steady = self._steady.steady and ref_ok and self._lev.count >= self._lev.size  # (the zone window full)
         was = self.judgement.state
         target = judgement_target(ref_ok, steady)
         if target is not was:
@@ -619,20 +644,27 @@ class EngineDiagnostics(DriftCorrection):
                 self._remember_level(mode)
             self._judge(t, events)
 
+    #: :meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified
+    #: (errstate as a decorator: the error state set per call, thread-safe, without building the context
+    #: manager each cycle: about 1 us less than a ``with`` block; a subclass overriding ``_update`` wraps it again)
+    _update_quiet = np.errstate(all="ignore")(_update)
+
     # ================================================================== judgement at steady state
     def _judge(self, t: float, events) -> None:
-        names = self.names
-        d = self._lev.data
         if self._delay_pending:
             self._delay_confirm(t, events)
-        if self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows and not np.count_nonzero(self._reported):
+        if (self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows
+                and (self._reported is self._reported_zero or not np.count_nonzero(self._reported))):
             # every active parameter normal over the whole window (the healthy fast path)
             self._det_since = None
             self._winner = None
-            self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
+            if self._drift.tracks:
+                self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
             if self.episode.state is not Episode.WATCHING:
                 self._end_episode(t, events)
             return
+        names = self.names
+        d = self._lev.data
         mn = d.min(axis=0)
         mx = d.max(axis=0)
         active = self._active
@@ -649,6 +681,8 @@ class EngineDiagnostics(DriftCorrection):
                            f"{names[i]}: {ZONE_NAMES[z]} zone (RD {_pct(self._rd[i])}, EC {self._ec[i] * 100:.1f} %)",
                            zone=ZONE_NAMES[z], deviation=float(self._rd[i]))
             self._reported = rep.astype(np.int8)
+            if not np.count_nonzero(self._reported):
+                self._reported_zero = self._reported
         if self.episode.state is Episode.EWG_TEST:
             self._imposing_step(t, events)
             return
@@ -1562,8 +1596,16 @@ def _num(x) -> float:
         return _NAN
 
 
-def _array(d: Mapping, names, nans) -> np.ndarray:
-    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable)."""
+def _array(d: Mapping, names, nans, getter=None) -> np.ndarray:
+    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable).
+
+    ``getter``: ``operator.itemgetter(*names)`` (two or more names), the fast path for a plain
+    ``dict`` that holds every name (the same values; a missing one falls back to ``d.get``)."""
+    if getter is not None and type(d) is dict:
+        try:
+            return np.fromiter(getter(d), float, len(names))
+        except Exception:  # noqa: BLE001 - a name missing or a value unusable: the general path below
+            pass
     try:
         return np.fromiter(map(d.get, names, nans), float, len(names))
     except AttributeError:

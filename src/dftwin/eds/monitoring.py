@@ -62,8 +62,10 @@ class RingBuffer:
         self.count = 0
 
     def push(self, row) -> None:
-        self.data[self.pos] = row
-        self.pos = (self.pos + 1) % self.size
+        p = self.pos
+        self.data[p] = row
+        p += 1
+        self.pos = p if p < self.size else 0
         self.count += 1
 
     @property
@@ -73,6 +75,16 @@ class RingBuffer:
     def rows(self) -> np.ndarray:
         """The filled rows (a view when full)."""
         return self.data if self.count >= self.size else self.data[: self.count]
+
+    def push_mean(self, row) -> np.ndarray:
+        """:meth:`push` then :meth:`mean` (one call of the per-cycle path)."""
+        p = self.pos
+        self.data[p] = row
+        p += 1
+        self.pos = p if p < self.size else 0
+        self.count += 1
+        n = self.count if self.count < self.size else self.size
+        return _sum(self.data, 0) / n if n == self.size else _sum(self.data[:n], 0) / n
 
     def mean(self) -> np.ndarray:
         """Mean over the filled rows (NaN in any row gives NaN in that column)."""
@@ -107,10 +119,11 @@ class ZoneRing(RingBuffer):
         """Push ``row``; ``nonzero`` must say whether it has a non-zero entry (the caller knows)."""
         p = self.pos
         was = self._nz[p]
-        nonzero = bool(nonzero)
         if nonzero or was:
+            nonzero = bool(nonzero)
             self.data[p] = row
-        self._nz[p] = nonzero
-        self.nonzero_rows += int(nonzero) - int(was)
-        self.pos = (p + 1) % self.size
+            self._nz[p] = nonzero
+            self.nonzero_rows += int(nonzero) - int(was)
+        p += 1
+        self.pos = p if p < self.size else 0
         self.count += 1
