@@ -52,6 +52,7 @@ from .isolation import is_mechanical
 from .lag import LagMonitor
 from .monitoring import ZONE_NAMES, RingBuffer, ZoneRing
 from .noise_check import noise_test_from_config
+from .speed_cf_check import recheck_held_speed_cf, vet_speed_cf
 from .signatures import load_shipped
 from .state import (
     EPISODE_TRANSITIONS,
@@ -165,6 +166,10 @@ class EngineDiagnostics(DriftCorrection):
         self.detections: list[dict] = []
         self.corrections: list[dict] = []
         self.messages: list[dict] = []
+        #: The loop's check of an engine speed CF against the independent pickups
+        #: (:class:`dftwin.eds.speed_cf_check.SpeedCFCheck`; None: no pickups) and the failure it found.
+        self.speed_cf_check = None
+        self.speed_vote_failure: dict | None = None
         #: Correction factors withdrawn (the fault went away): ``dict(time, signal, factor, reason)``.
         self.withdrawals: list[dict] = []
         self._cf_info: dict[str, dict] = {}        # sensor -> time the factor in force was set, its records
@@ -500,6 +505,8 @@ class EngineDiagnostics(DriftCorrection):
             v = np.where(fin, v, np.nan)  # inf -> NaN (classified, then ignored)
         if self.correction_factors:
             self._step_recheck(t, v, events)
+            if self.speed_cf_check is not None and "engine_speed" in self.correction_factors:
+                recheck_held_speed_cf(self, t, events)  # the ratio to the pickups' vote must stay steady
         if self._drift.tracks:
             self._drift_step(t, events)
         skip = self._skip_rate or (mode != 0 and self._steady.mode not in (None, mode))  # a mode transfer steps the ECS outputs
@@ -1336,6 +1343,10 @@ class EngineDiagnostics(DriftCorrection):
                            f"{self.knowledge.maintenance(sensor)}",
                            message=True, classification="sensor_failure", failure="not_following")
             return False
+        if sensor == "engine_speed" and self.speed_cf_check is not None:
+            cf = vet_speed_cf(self, t, cf, events=events, sigma=sigma)  # the independent pickups must agree
+            if cf is None:
+                return False
         total = self.correction_factors.get(sensor, 1.0) * cf
         if math.isfinite(cf) and not self._drift_before_update(t, sensor, cf, sigma, events):
             return False  # a drift past its limit: failed, never a correction factor

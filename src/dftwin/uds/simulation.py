@@ -255,6 +255,10 @@ class UnifiedDigitalSystem:
         prot = load_protection_config(eng.protection)
         self._prot = prot
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
+        if self.eds is not None:  # a speed CF must agree with the independent pickups (eds/speed_cf_check.py)
+            from ..eds.speed_cf_check import SpeedCFCheck, load_speed_cf_config
+
+            self.eds.speed_cf_check = SpeedCFCheck(load_speed_cf_config(), self.supervisor.pickups.agree)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
         self.acceptance = LoadAcceptance(prot["load_acceptance"], scenario.load_at(0.0))
         pl = self.twin.plant
@@ -504,6 +508,10 @@ class UnifiedDigitalSystem:
                                      speed_setpoint=tw.ecs.governor.setpoint, boost_reference=ref, ewg=ewg,
                                      ewg_follows="waste_gate_valve" not in faulty, plant_normal=not faulty,
                                      fuel_limited=bool(np.asarray(tw.ecs.governor.fuel_limited).reshape(-1)[0]))
+        if self.eds is not None and self.eds.speed_cf_check is not None:
+            pk = self.supervisor.pickups
+            self.eds.speed_cf_check.observe(t, self.measured.get("engine_speed", math.nan), pk.backup, pk.generator,
+                                            float(tw.ecs.governor.setpoint))
         for f in new:
             self._report_sensor_failure(f)
         if self.supervisor.safe_stop and self.shutdown_time is None:
@@ -731,7 +739,25 @@ class UnifiedDigitalSystem:
             self._imposed_last = dict(self.eds.imposed)
         self._drift_failed_sensors(t)
         self._noisy_speed_sensor(t)
+        self._speed_vote_failure(t)
         self._correct(t)  # a new correction factor acts from this step on
+
+    def _speed_vote_failure(self, t: float) -> None:
+        """The speed reading the EDS found contradicted by the independent pickups (a delayed or hunting
+        reading, eds/speed_cf_check.py) runs on its substitute, the pickups' vote, from now on."""
+        got = getattr(self.eds, "speed_vote_failure", None)
+        sup = self.supervisor
+        if got is None or sup.failed("engine_speed"):
+            return
+        new = sup.declare_failed(t, "engine_speed", got["kind"], math.nan, got["detail"])
+        if new is None:
+            return
+        msg = (f"engine_speed: control sensor failed against the independent speed pickups ({got['kind']}, EDS): the ECS "
+               "runs on the 2-of-3 vote of the independent speed pickups, no correction factor")
+        self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": "engine_speed", "severity": "alarm",
+                    "message": msg, "failure": got["kind"]})
+        self._ams_external(t, "engine_speed_sensor_failure", "engine_speed", "alarm", msg)
+        self.eds.set_sensor_status("engine_speed", "failed", got["kind"], t=t)
 
     def _noisy_speed_sensor(self, t: float) -> None:
         """The governor's speed pickup the EDS found noisy (its correction factor dropped) runs on its
