@@ -178,15 +178,17 @@ class SpeedCFCheck:
             self._acc = [0.0, 0.0, 0, 0.0, 0, False, 0.0]
             self._t0 = None
 
-    def _window(self, t_from: float | None = None):
-        """Blocks of the current window: after the last step, within ``window`` s (and after ``t_from``)."""
+    def _window(self, t_from: float | None = None, length: float | None = None):
+        """Blocks of the current window: after the last step, within ``length`` s (default ``window``; and
+        after ``t_from``)."""
         b = list(self._blocks)
         if not b:
             return []
         t_end = b[-1][0]
+        length = self.cfg.window if length is None else length
         out = []
         for blk in reversed(b):
-            if blk[6] or blk[0] <= t_end - self.cfg.window + _EPS or (t_from is not None and blk[0] <= t_from + _EPS):
+            if blk[6] or blk[0] <= t_end - length + _EPS or (t_from is not None and blk[0] <= t_from + _EPS):
                 break
             out.append(blk)
         out.reverse()
@@ -214,6 +216,9 @@ class SpeedCFCheck:
         r = np.array([x[1] for x in w])
         v = np.array([x[2] for x in w])
         n = np.array([x[3] for x in w], float)
+        delay, why = self._delay()
+        if math.isfinite(delay):
+            return Verdict("failed", ratio=float(v[-1] / r[-1]), kind="delay", detail=why, delay=delay)
         ndq = sum(x[5] for x in w)
         tc = t - t[-1]
         vm = float(v.mean())
@@ -261,41 +266,60 @@ class SpeedCFCheck:
                        detail=f"CF {factor:.4f} disagrees with the independent pickups (vote / reading {a:.5f}, steady "
                               f"over {span:.0f} s, tolerance {100 * tol:.2f} %)")
 
+    def _delay(self, strict: bool = True) -> tuple[float, str]:
+        """The delay [s] of the reading behind the vote, NaN when none shows.
+
+        Over the step-free stretch of the reading (up to ``history / 2`` s), the reading against the vote
+        shifted by m blocks, scaled by their mean ratio (a gain or offset does not matter): a delay when
+        one shift of at least ``min_delay`` fits at most a quarter as badly as no shift, and the reading
+        moves (its range at least 10x the resolution). Not ``strict`` (naming the kind of a reading already
+        found not steady): half as badly, a range of 3x the resolution.""" 
+        c = self.cfg
+        stretch = self._window(length=0.5 * c.history)  # the other half: the shifts
+        blocks = [x for x in self._blocks]
+        n_s = len(stretch)
+        if n_s < int(round(c.min_window / c.block)) or len(blocks) < n_s + 1:
+            return math.nan, ""
+        hv = np.array([x[2] for x in blocks])
+        rr = np.array([x[1] for x in stretch])
+        vm = float(np.nanmean(rr))
+        floor = c.resolution * vm
+        gain = 0.25 if strict else 0.5
+        if not np.ptp(rr) > (10.0 if strict else 3.0) * floor:
+            return math.nan, ""  # the reading holds still: nothing to align
+        N = len(blocks)
+        costs = []
+        for m in range(0, N - n_s + 1):
+            vv = hv[N - n_s - m:N - m]
+            if not np.all(np.isfinite(vv)):
+                break
+            k = float(np.mean(rr)) / float(np.mean(vv))
+            costs.append(float(np.sqrt(np.mean((rr - k * vv) ** 2))))
+        if len(costs) < 2:
+            return math.nan, ""
+        m_best = int(np.argmin(costs))
+        best = costs[m_best]
+        tau = m_best * c.block
+        if tau >= c.min_delay - _EPS and best <= gain * costs[0] and best <= gain * np.ptp(rr):
+            return tau, (f"the reading is the shaft speed {tau:.1f} s late over {n_s * c.block:.0f} s (rms misfit "
+                         f"{best:.2f} rpm against {costs[0]:.2f} rpm undelayed, reading range {np.ptp(rr):.2f} rpm): "
+                         "a delayed reading")
+        return math.nan, ""
+
     def _kind(self, v: np.ndarray, r: np.ndarray) -> tuple[str, float, str]:
         """The failure kind that fits a reading that does not hold a steady ratio to the vote."""
         c = self.cfg
-        hist = [x for x in self._blocks if x[3] > 0]
-        delay = math.nan
-        if len(hist) >= 6:
-            hv = np.array([x[2] for x in hist])
-            hr = np.array([x[1] for x in hist])
-            n_w = len(v)
-            # the reading matches the vote shifted by m blocks over the window (gain free: both normalised)
-            best, m_best = math.inf, 0
-            costs = []
-            for m in range(0, len(hist) - n_w + 1):
-                rr = hr[len(hist) - n_w:]
-                vv = hv[len(hist) - n_w - m:len(hist) - m]
-                if vv.size != rr.size:
-                    break
-                k = float(np.mean(rr)) / float(np.mean(vv))
-                cost = float(np.sqrt(np.mean((rr - k * vv) ** 2)))
-                costs.append(cost)
-                if cost < best:
-                    best, m_best = cost, m
-            tau = m_best * c.block
-            if costs and tau >= c.min_delay - _EPS and best <= 0.5 * costs[0]:
-                delay = tau
-                return "delay", delay, (f"the reading is the shaft speed {tau:.1f} s late (rms misfit {best:.2f} rpm "
-                                        f"against {costs[0]:.2f} rpm undelayed): a delayed reading")
+        delay, why = self._delay(strict=False)
+        if math.isfinite(delay):
+            return "delay", delay, why
         dv = v - v.mean()
         big = np.abs(dv) > max(3.0 * float(np.std(np.diff(v))) / math.sqrt(2.0), 1e-9)
         signs = np.sign(dv[big])
         rev = int(np.count_nonzero(np.diff(signs) != 0)) if signs.size > 1 else 0
         if rev >= c.hunting_reversals:
-            return "hunting", delay, f"the shaft speed swings about its mean ({rev} reversals): the governor hunts on the reading"
-        return "not_following", delay, (f"the reading moved {np.ptp(r):.2f} rpm while the shaft moved {np.ptp(v):.2f} rpm: "
-                                        "it does not follow the shaft")
+            return "hunting", math.nan, f"the shaft speed swings about its mean ({rev} reversals): the governor hunts on the reading"
+        return "not_following", math.nan, (f"the reading moved {np.ptp(r):.2f} rpm while the shaft moved {np.ptp(v):.2f} rpm: "
+                                           "it does not follow the shaft")
 
     def held_due(self) -> bool:
         """True once per new block (the held factor is re-checked at the block rate)."""
