@@ -99,7 +99,8 @@ class Verdict:
     Attributes
     ----------
     what : str
-        ``"unknown"`` (no trustworthy vote or too short a window: no judgement), ``"failed"``,
+        ``"unknown"`` (no trustworthy vote: no judgement), ``"wait"`` (the reading stepped against the
+        vote within ``min_window``: no CF yet), ``"failed"``,
         ``"reads_true"``, ``"mismatch"`` or ``"confirmed"``.
     ratio : float
         Vote / reading at the end of the window (the line's value) [-].
@@ -134,7 +135,8 @@ class SpeedCFCheck:
         self.cfg = config
         self.agree = float(agree)
         self._blocks: deque = deque(maxlen=int(math.ceil(config.history / config.block)) + 1)
-        self._acc = [0.0, 0.0, 0, 0.0, 0, False, 0.0]  # sum r, sum v, n, sum dq^2, n dq, step seen, sum dd^2
+        # sum r, sum v, n, sum dq^2, n dq, step or no vote seen, sum dd^2, no vote seen
+        self._acc = [0.0, 0.0, 0, 0.0, 0, False, 0.0, False]
         self._t0: float | None = None
         self._q_prev = math.nan
         self._d_prev = math.nan
@@ -172,10 +174,11 @@ class SpeedCFCheck:
         else:
             self._q_prev = math.nan
             a[5] = True  # no vote: the window starts afresh
+            a[7] = True
         if t - self._t0 >= self.cfg.block - _EPS:
             self._blocks.append((t, a[0] / a[2] if a[2] else math.nan, a[1] / a[2] if a[2] else math.nan,
-                                 a[2], a[3], a[4], bool(a[5]) or a[2] == 0, a[6]))
-            self._acc = [0.0, 0.0, 0, 0.0, 0, False, 0.0]
+                                 a[2], a[3], a[4], bool(a[5]) or a[2] == 0, a[6], bool(a[7])))
+            self._acc = [0.0, 0.0, 0, 0.0, 0, False, 0.0, False]
             self._t0 = None
 
     def _window(self, t_from: float | None = None, length: float | None = None):
@@ -211,7 +214,11 @@ class SpeedCFCheck:
         w = self._window(t_from)
         span = (w[-1][0] - w[0][0] + c.block) if w else 0.0
         if span < c.min_window - _EPS or len(w) < 3:
-            return Verdict("unknown", detail=f"{span:.1f} s of a steady vote, {c.min_window:g} s needed")
+            novote = any(x[8] for x in list(self._blocks)[-int(round(c.min_window / c.block)):])
+            if novote or not self._blocks:
+                return Verdict("unknown", detail="no vote of the independent pickups (they disagree, or none)")
+            return Verdict("wait", detail=f"{span:.1f} s since the last step of the reading against the pickups, "
+                                          f"{c.min_window:g} s needed")
         t = np.array([x[0] for x in w])
         r = np.array([x[1] for x in w])
         v = np.array([x[2] for x in w])
@@ -343,7 +350,9 @@ def vet_speed_cf(eds, t: float, cf: float, sigma: float, events) -> float | None
     total = old * cf
     v = check.judge(total, sigma * old if math.isfinite(sigma) else math.nan)
     if v.what == "unknown":
-        return cf  # no trustworthy vote (the pickups disagree) or no step-free window: the EDS's own judgement
+        return cf  # no trustworthy vote (the pickups disagree): the EDS's own judgement, as without pickups
+    if v.what == "wait":
+        return None  # the reading stepped against the pickups a moment ago: the CF waits for a steady window
     if v.what == "failed":
         speed_failed(eds, t, v, events)
         return None
