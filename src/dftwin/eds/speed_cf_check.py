@@ -4,36 +4,37 @@ The twin carries two speed pickups the FOS does not act on (the backup / overspe
 the generator frequency, :mod:`dftwin.control.speed_pickups`). They measure the shaft a hundred
 times better than the DD model estimates it, so any correction factor (CF) the EDS puts on the
 governor's speed reading is checked against them, before it is applied and while it is held
-("a wrong correction is worse than none", issue #8)::
+("a wrong correction is worse than none", issue #8). Every control step :meth:`SpeedCFCheck.observe`
+takes the raw reading ``r`` and the vote ``v`` (mean of the two pickups when they agree); block means
+over ``block`` s are kept for ``history`` s. The window: the last ``window`` s of blocks after the
+last step of ``q = v / r`` (a fault starting, a spike: shorter than ``min_window``, the CF waits).
 
-    q_j   = v_j / r_j             vote of the two independent pickups / raw reading, every control step
-    q_k   = mean v / mean r       over blocks of ``block`` s; the window: the last ``window`` s of
-                                  blocks after the last step of q (a fault starting, a spike)
-    q_k  ~ a + b (t_k - t_end)    least-squares line (a drift moves q linearly)
+1. Delay first: over the step-free stretch of the reading (up to ``history / 2``), the reading
+   against the vote shifted by ``tau``; a shift >= ``min_delay`` that fits 4x better than none,
+   on a reading that moves, is a delayed reading.
+2. Steady: one of two fault models holds over the window, each a least-squares line::
 
-    steady  <=>  |q_k - line_k| <= max(z sigma_b, resolution) + |1 - a| |v_k / v_mean - 1|  for every k
-                 and |b| <= max_slope
-    sigma_b = sigma_step / sqrt(n_k),  sigma_step^2 = mean((q_j - q_(j-1))^2) / 2
+       gain      q_k = v_k / r_k            ~ a + b (t_k - t_end)
+       offset    d_k = (r_k - v_k) / v_mean  ~ a + b (t_k - t_end)     (an additive drift: b != 0)
+       |y_k - line_k| <= max(z sigma_b, resolution) for every block k, and |b| <= max_slope
+       sigma_b = sigma_step / sqrt(n_k),  sigma_step^2 = mean((y_j - y_(j-1))^2) / 2
 
-``sigma_step`` is the ratio's own white noise, measured from its successive differences in the
-window (the pickups' and the reading's noise together; the slow wander of a delayed reading does
-not enter it). The second allowance is an offset fault's: a reading ``n + o`` has
-``q = n / (n + o)``, which moves by ``(1 - q) dn / n`` when the shaft does.
+   ``sigma_step`` is the white noise of the model's own per-step quantity measured from its
+   successive differences in the window (the pickups' and the reading's noise together; the slow
+   wander of a delayed reading does not enter it).
+3. The factor that makes the corrected reading the vote: a gain's ``a``; an offset's
+   ``sp / (sp + a v_mean)`` at the governor's setpoint ``sp`` (the speed the governor then holds).
 
-A gain or offset fault gives a steady ratio (``1 / gain``); a delayed reading held at the setpoint
-by the governor while the shaft moves, or a loop hunting on it, does not. Then:
+Verdicts: not steady (or delayed): no CF (a held one is removed); the reading is failed against the
+pickups as a ``delay``, ``hunting`` (the vote swings about its mean) or ``not_following``, and the
+loop runs the governor on the pickups' vote (:mod:`dftwin.uds.simulation`). Steady with the factor
+within the noise of 1: the reading reads true, it is not the speed sensor: no CF, the sensor is left
+out of this episode's diagnosis. Else the CF the DD model estimated must agree with the pickups'
+factor in sign and within ``max(z_agree sqrt(sigma_a^2 + sigma_cf^2), agree_relative |ln a|)``; the
+CF applied is then the pickups' factor, else no CF. No vote (the pickups disagree): no judgement,
+the EDS's own, as without pickups.
 
-* not steady: no CF (a held one is removed); the reading is failed against the pickups as a
-  ``delay`` (the reading matches the vote shifted by ``tau`` s, found over the ``history``),
-  ``hunting`` (the vote swings about its mean) or ``not_following``; the loop runs the governor
-  on the pickups' vote (:mod:`dftwin.uds.simulation`);
-* steady with ``|a - 1|`` within the noise: the reading reads true, not the speed sensor; no CF,
-  the sensor is left out of this episode's diagnosis;
-* steady, ``a`` off: the CF the DD model estimated must agree with ``a`` in sign and within
-  ``max(z_agree sqrt(sigma_a^2 + sigma_cf^2), agree_relative |ln a|)``; the CF applied is then the
-  pickups' ratio ``a`` (the corrected reading equals the vote over the window), else no CF.
-
-Thresholds: ``data/eds.toml`` ``[speed_cf_check]``.
+Thresholds: ``data/eds.toml`` ``[speed_cf_check]`` (with their sources).
 """
 
 from __future__ import annotations
