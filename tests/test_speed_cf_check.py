@@ -125,3 +125,16 @@ def test_a_delayed_reading_never_gets_a_factor(d, amp, period_factor, cf, seed):
         cf = 1.005
     v = chk.judge(cf, 0.0005)
     assert v.what in ("failed", "reads_true", "mismatch"), v.detail
+
+
+def test_gain_on_a_noisier_pickup_still_confirmed():
+    # 0.5 rpm 1-sigma (5x the campaign's): its own steps are no jump, the window still forms
+    chk = _feed(_steady, lambda t, th, nh: 0.95 * nh[-1], seconds=20.0, reading_noise=0.5)
+    v = chk.judge(1.0 / 0.95, 0.001)
+    assert v.what == "confirmed", v.detail
+    assert v.ratio == pytest.approx(1.0 / 0.95, abs=5e-4)
+
+
+def test_noisy_unbiased_reading_gets_no_factor():
+    chk = _feed(_steady, lambda t, th, nh: nh[-1], seconds=30.0, reading_noise=2.0)
+    assert chk.judge(1.012, 0.002).what in ("reads_true", "wait")

@@ -61,6 +61,7 @@ class SpeedCFConfig:
     z_agree: float
     resolution: float
     step: float
+    step_noise_factor: float
     max_slope: float
     agree_relative: float
     min_delay: float
@@ -141,6 +142,8 @@ class SpeedCFCheck:
         self._t0: float | None = None
         self._q_prev = math.nan
         self._d_prev = math.nan
+        self._dq_mean = 0.0
+        self._dq_alpha = 0.02  # 1 / samples: a 1 s mean at the 20 ms control step
         self._cache: tuple[int, float, float] | None = None
         self._held_checked = -1
         self.setpoint = math.nan
@@ -164,12 +167,15 @@ class SpeedCFCheck:
             dd = (reading - v) / v
             if math.isfinite(self._q_prev):
                 d = q - self._q_prev
-                if abs(d) > self.cfg.step:
+                # a jump: beyond step and beyond step_noise_factor x the ratio's own mean |step| (a noisier
+                # pickup's own steps are no jump); jumps do not enter that mean
+                if abs(d) > max(self.cfg.step, self.cfg.step_noise_factor * self._dq_mean):
                     a[5] = True  # a fault starting, a spike: the window starts after this block
                 else:
                     a[3] += d * d
                     a[6] += (dd - self._d_prev) ** 2
                     a[4] += 1
+                    self._dq_mean += self._dq_alpha * (abs(d) - self._dq_mean)
             self._q_prev = q
             self._d_prev = dd
         else:
