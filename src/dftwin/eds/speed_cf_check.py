@@ -284,7 +284,8 @@ class SpeedCFCheck:
         """The delay [s] of the reading behind the vote, NaN when none shows.
 
         Over the step-free stretch of the reading (up to ``history / 2`` s), the reading against the vote
-        shifted by m blocks, scaled by their mean ratio (a gain or offset does not matter): a delay when
+        shifted by m blocks, scaled by their mean ratio, less a straight line (a gain, an offset or a drift
+        does not matter): a delay when
         one shift of at least ``min_delay`` fits at most a quarter as badly as no shift, and the reading
         moves (its range at least 10x the resolution). Not ``strict`` (naming the kind of a reading already
         found not steady): half as badly, a range of 3x the resolution.""" 
@@ -303,12 +304,18 @@ class SpeedCFCheck:
             return math.nan, ""  # the reading holds still: nothing to align
         N = len(blocks)
         costs = []
+        # misfit of rr - k vv after a straight line is taken out (an offset, or a drift, of the reading is
+        # no delay; k: their mean ratio, a gain)
+        x = np.arange(n_s, dtype=float)
+        X = np.vstack([np.ones_like(x), x - x.mean()]).T
+        P = np.eye(n_s) - X @ np.linalg.pinv(X)
         for m in range(0, N - n_s + 1):
             vv = hv[N - n_s - m:N - m]
             if not np.all(np.isfinite(vv)):
                 break
             k = float(np.mean(rr)) / float(np.mean(vv))
-            costs.append(float(np.sqrt(np.mean((rr - k * vv) ** 2))))
+            e = P @ (rr - k * vv)
+            costs.append(float(np.sqrt(np.mean(e * e))))
         if len(costs) < 2:
             return math.nan, ""
         m_best = int(np.argmin(costs))
