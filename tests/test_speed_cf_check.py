@@ -138,3 +138,9 @@ def test_gain_on_a_noisier_pickup_still_confirmed():
 def test_noisy_unbiased_reading_gets_no_factor():
     chk = _feed(_steady, lambda t, th, nh: nh[-1], seconds=30.0, reading_noise=2.0)
     assert chk.judge(1.012, 0.002).what in ("reads_true", "wait")
+
+
+def test_intermittent_gain_that_ends_reads_true_again():
+    # gain -5 % from 0 to 20 s, then the contact is good again: after min_window the reading agrees with the pickups
+    chk = _feed(_steady, lambda t, th, nh: (0.95 if t < 20.0 else 1.0) * nh[-1], seconds=30.0)
+    assert chk.judge(1.0 / 0.95).what == "reads_true"

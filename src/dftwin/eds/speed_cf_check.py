@@ -389,13 +389,18 @@ def vet_speed_cf(eds, t: float, cf: float, sigma: float, events) -> float | None
 
 
 def recheck_held_speed_cf(eds, t: float, events) -> None:
-    """While a CF is held on the engine speed: the ratio must stay steady (else the CF goes, the reading fails)."""
+    """While a CF is held on the engine speed: the ratio must stay steady (else the CF goes, the reading fails);
+    a raw reading that agrees with the pickups again has its factor withdrawn."""
     check: SpeedCFCheck = eds.speed_cf_check
     if not check.held_due():
         return
-    v = check.judge()
+    total = eds.correction_factors.get(SPEED, 1.0)
+    v = check.judge(total)
     if v.what == "failed":
         speed_failed(eds, t, v, events)
+    elif v.what == "reads_true":
+        # the raw reading agrees with the pickups again (an intermittent fault ended): the factor makes it wrong
+        eds._withdraw(t, SPEED, f"{v.detail}, while the factor {total:.4f} is in force", events)
 
 
 def speed_failed(eds, t: float, v: Verdict, events) -> None:
