@@ -144,3 +144,17 @@ def test_intermittent_gain_that_ends_reads_true_again():
     # gain -5 % from 0 to 20 s, then the contact is good again: after min_window the reading agrees with the pickups
     chk = _feed(_steady, lambda t, th, nh: (0.95 if t < 20.0 else 1.0) * nh[-1], seconds=30.0)
     assert chk.judge(1.0 / 0.95).what == "reads_true"
+
+
+def test_offset_told_from_gain_by_an_earlier_shaft_move():
+    # the governor holds the reading (shaft + 5 % of rated) at the setpoint: the shaft runs 5 % slow; a load step
+    # transient 3-8 s moved it. The factor is the offset's at the setpoint, not the ratio at the slow shaft.
+    o = 0.05 * RATED
+
+    def shaft(t):
+        return RATED - o + (4.0 * math.sin(math.pi * (t - 3.0) / 5.0) if 3.0 < t < 8.0 else 0.0)
+    chk = _feed(shaft, lambda t, th, nh: nh[-1] + o, seconds=30.0)
+    v = chk.judge(0.952, 0.001)
+    assert v.what == "confirmed", v.detail
+    assert v.ratio == pytest.approx(RATED / (RATED + o), abs=3e-4)
+    assert abs(v.ratio - (RATED - o) / RATED) > 2e-3

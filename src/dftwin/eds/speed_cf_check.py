@@ -233,22 +233,16 @@ class SpeedCFCheck:
         delay, why = self._delay()
         if math.isfinite(delay):
             return Verdict("failed", ratio=float(v[-1] / r[-1]), kind="delay", detail=why, delay=delay)
-        ndq = sum(x[5] for x in w)
-        tc = t - t[-1]
-        vm = float(v.mean())
-        # two fault models, each a line over the window: a gain (the ratio q = v / r steady, a drift of
-        # it linear) and an offset or drift (the difference (r - v) / v_mean steady or linear)
-        fits = {}
-        for model, y, ss in (("gain", v / r, sum(x[4] for x in w)), ("offset", (r - v) / vm, sum(x[7] for x in w))):
-            sig_step = math.sqrt(ss / (2.0 * ndq)) if ndq else 0.0
-            A = np.vstack([np.ones_like(tc), tc]).T
-            (a0, b0), *_ = np.linalg.lstsq(A, y, rcond=None)
-            res = y - (a0 + b0 * tc)
-            sig_b = sig_step / np.sqrt(n)
-            allow = np.maximum(c.z * sig_b, c.resolution)
-            worst = float(np.max(np.abs(res) / allow))
-            fits[model] = (worst if abs(b0) <= c.max_slope else math.inf, float(a0), float(b0), res, allow, sig_b, worst)
+        fits = self._fits(w)
         model = min(fits, key=lambda k: fits[k][0])
+        if all(f[0] <= 1.0 for f in fits.values()):
+            # both fit (the shaft held still over the window): the longer step-free stretch tells a gain from an
+            # offset when the shaft moved in it (they differ by (1 - q) dn / n)
+            stretch = self._window(length=0.5 * c.history)
+            if len(stretch) > len(w):
+                fs = self._fits(stretch)
+                model = min(fs, key=lambda k: fs[k][6])
+        vm = float(v.mean())
         score, a0, b, res, allow, sig_b, worst = fits[model]
         if not score <= 1.0:
             kind, delay, why = self._kind(v, r)
@@ -279,6 +273,30 @@ class SpeedCFCheck:
         return Verdict("mismatch", ratio=float(a),
                        detail=f"CF {factor:.4f} disagrees with the independent pickups (vote / reading {a:.5f}, steady "
                               f"over {span:.0f} s, tolerance {100 * tol:.2f} %)")
+
+    def _fits(self, w) -> dict:
+        """Both fault models' line fits over the blocks ``w``: (score, a, b, residuals, allowed, sigma_b, worst)."""
+        c = self.cfg
+        t = np.array([x[0] for x in w])
+        r = np.array([x[1] for x in w])
+        v = np.array([x[2] for x in w])
+        n = np.array([x[3] for x in w], float)
+        ndq = sum(x[5] for x in w)
+        tc = t - t[-1]
+        vm = float(v.mean())
+        # two fault models, each a line over the window: a gain (the ratio q = v / r steady, a drift of
+        # it linear) and an offset or drift (the difference (r - v) / v_mean steady or linear)
+        fits = {}
+        for model, y, ss in (("gain", v / r, sum(x[4] for x in w)), ("offset", (r - v) / vm, sum(x[7] for x in w))):
+            sig_step = math.sqrt(ss / (2.0 * ndq)) if ndq else 0.0
+            A = np.vstack([np.ones_like(tc), tc]).T
+            (a0, b0), *_ = np.linalg.lstsq(A, y, rcond=None)
+            res = y - (a0 + b0 * tc)
+            sig_b = sig_step / np.sqrt(n)
+            allow = np.maximum(c.z * sig_b, c.resolution)
+            worst = float(np.max(np.abs(res) / allow))
+            fits[model] = (worst if abs(b0) <= c.max_slope else math.inf, float(a0), float(b0), res, allow, sig_b, worst)
+        return fits
 
     def _delay(self, strict: bool = True) -> tuple[float, str]:
         """The delay [s] of the reading behind the vote, NaN when none shows.
