@@ -11,7 +11,6 @@ import pytest
 
 from dftwin.campaign.draw import draw_cases
 from dftwin.campaign.run import run_case
-from dftwin.uds.simulation import UnifiedDigitalSystem
 
 
 def _run(case_id: str, seed: int = 2028) -> dict:
@@ -38,21 +37,3 @@ def test_true_speed_gain_and_offset_keep_their_cf(case_id):
     err = row["per_sensor_err"]["engine_speed"]
     # the factor is the pickups' vote / reading: the corrected reading within 0.1 % of the shaft
     assert abs(err["corrected_err_pct"]) < 0.1 < abs(err["measured_err_pct"])
-
-
-def _ramp_only(cf_ramp=2.0, down_rate=0.01) -> UnifiedDigitalSystem:
-    u = object.__new__(UnifiedDigitalSystem)
-    u.cf_ramp, u.cf_follow_step, u.cf_speed_down_rate, u._cf_state = cf_ramp, 1e-3, down_rate, {}
-    return u
-
-
-def test_speed_cf_moving_the_reading_down_ramps_at_the_guard_rate():
-    u = _ramp_only()
-    u._factor(0.0, "engine_speed", 0.93)  # -7 %: 7 s at 1 %/s, not 2 s
-    assert u._factor(2.0, "engine_speed", 0.93) == pytest.approx(1.0 - 0.02)
-    assert u._factor(7.0, "engine_speed", 0.93) == pytest.approx(0.93)
-    # up (the governor cuts fuel, the safe direction) and other sensors: the 2 s ramp
-    u._factor(10.0, "engine_speed", 1.0)
-    assert u._factor(12.0, "engine_speed", 1.0) == pytest.approx(1.0)
-    u._factor(0.0, "charge_air_pressure", 0.93)
-    assert u._factor(2.0, "charge_air_pressure", 0.93) == pytest.approx(0.93)

@@ -254,10 +254,6 @@ class UnifiedDigitalSystem:
         # loading ramp, actuator watch
         prot = load_protection_config(eng.protection)
         self._prot = prot
-        #: A factor that moves the governor's speed reading down is ramped in no faster than the speed-step
-        #: guard's own ramp (protection.toml [speed_step_guard] ramp, pu of rated per s): the governor takes it
-        #: as a speed-reference ramp, not as a falling shaft it must add fuel for (seed 2027, C2027-0548).
-        self.cf_speed_down_rate = float(self._prot_guard_ramp())
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
         if self.eds is not None:  # a speed CF must agree with the independent pickups (eds/speed_cf_check.py)
             from ..eds.speed_cf_check import SpeedCFCheck, load_speed_cf_config
@@ -359,8 +355,6 @@ class UnifiedDigitalSystem:
             # spared, it acts at once (a ramp restarted every cycle would make it lag the drift)
             small = st is not None and abs(target / now - 1.0) <= self.cf_follow_step
             ramp = self.cf_ramp
-            if sensor == "engine_speed" and target < now and self.cf_speed_down_rate > 0.0 and ramp > 0.0:
-                ramp = max(ramp, (now - target) / self.cf_speed_down_rate)
             st = (target if small else now, target, t, ramp)
             self._cf_state[sensor] = st
         return self._factor_now(t, st)
@@ -371,11 +365,6 @@ class UnifiedDigitalSystem:
             return f1
         a = min(max((t - t0) / ramp, 0.0), 1.0)
         return f0 + (f1 - f0) * a
-
-    def _prot_guard_ramp(self) -> float:
-        """The speed-step guard's ramp [pu of rated per s] (0: none)."""
-        g = self._prot.get("speed_step_guard", {}) if isinstance(self._prot, dict) else {}
-        return float(g.get("ramp", 0.0) or 0.0)
 
     def _measure(self, t: float, out: dict) -> None:
         """True sensor values -> FOS -> measured (once per step), then the corrected view."""
