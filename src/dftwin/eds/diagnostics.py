@@ -63,6 +63,7 @@ from .state import (
     judgement_trigger,
 )
 from .ewg_follow import load_boost_follow_check
+from .settling import load_settling_confirmation
 from .low_load import load_onset_covariances, onset_terms
 from .steady import SteadyDetector
 
@@ -225,6 +226,8 @@ class EngineDiagnostics(DriftCorrection):
         self._evidence = EvidenceTrend(self.hcfg.evidence_span, self.hcfg.evidence_z)
         #: the EWG test's follow check of the boost reading against the turbocharger speed (eds/ewg_follow.py)
         self._ewg_follow = load_boost_follow_check(raw, cfg.where)
+        #: the confirmation of a single-sensor fault while the engine settles (eds/settling.py)
+        self._settle_confirm = load_settling_confirmation(raw, cfg.where)
         self._ewg_follow_idx = (self.index.get("charge_air_pressure"), self.index.get("turbocharger_speed"))
         self._sigsets, _ = load_shipped(list(self.names))
         from ..uds.simulation import CALCULATED
@@ -299,7 +302,6 @@ class EngineDiagnostics(DriftCorrection):
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
         self._first_demand: float | None = None
-        self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
         self._den2 = np.empty((2, n))  # EC / RD denominators of the cycle (_update)
@@ -794,8 +796,6 @@ class EngineDiagnostics(DriftCorrection):
         # (the start of the EDS on a running engine is not a load change)
         settling = (since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS
                     and self.episode.state is not Episode.CORRECTED and self._steady.demand_since != self._first_demand)
-        if settling and self.episode.state is Episode.WATCHING:
-            return  # the slow loops (EWG, turbocharger) still settle after a load change: no judgement yet
         dec, act = self._decide(mode_name)
         if dec is None:
             return
@@ -914,25 +914,10 @@ class EngineDiagnostics(DriftCorrection):
 
         A sensor bias gives a constant error; a settling engine a decaying pattern, which a sensor (or a
         set of sensors) may fit for a moment. The winner's size must agree, within
-        max(settle_theta_fraction x |theta|, 3 sigma), with its size ``settle_confirm`` s earlier
-        (eds.toml [settling])."""
-        best = dec.best
-        if not (dec.isolated and best is not None and best.kind == "sensor" and best.theta):
-            self._settle_hist = []
-            return False
-        th, sg = float(best.theta[0]), float(best.sigma[0])
-        hist = self._settle_hist
-        if hist and hist[-1][0] != best.name:
-            hist.clear()
-        hist.append((best.name, t, th))
-        st = self.config.raw.get("settling", {})
-        confirm = float(st.get("confirm", 5.0))
-        frac = float(st.get("theta_fraction", 0.1))
-        old = [x for x in hist if t - x[1] >= confirm - _EPS]
-        if not old:
-            return False
-        del hist[: len(old) - 1]  # keep the latest one old enough and the newer ones
-        return abs(th - old[-1][2]) <= max(frac * abs(th), 3.0 * sg)
+        max(settle_theta_fraction x |theta|, 3 sigma), with its isolated fit ``settle_confirm`` s earlier
+        in the same settling period, the evidence pointing at it in between (eds/settling.py,
+        eds.toml [settling])."""
+        return self._settle_confirm.observe(t, self._steady.demand_since, dec)
 
     def _upstream(self, targets) -> str:
         """The sensor of ``targets`` feeding the most upstream controller (governor, EWG, GVU, none)."""

@@ -500,7 +500,7 @@ class UnifiedDigitalSystem:
         cmd = getattr(tw, "ecs_commands", None)
         ewg = None if cmd is None else (float(cmd.waste_gate), float(tw._xs[EWG]))
         faulty = self._actuator_faulty()
-        new = self.supervisor.update(t, self.measured, float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
+        new = self.supervisor.update(t, self._boost_as_used(), float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
                                      speed_setpoint=tw.ecs.governor.setpoint, boost_reference=ref, ewg=ewg,
                                      ewg_follows="waste_gate_valve" not in faulty, plant_normal=not faulty,
                                      fuel_limited=bool(np.asarray(tw.ecs.governor.fuel_limited).reshape(-1)[0]))
@@ -511,6 +511,22 @@ class UnifiedDigitalSystem:
                                      "trustworthy speed, safe stop (IACS UR M3: shutdown on loss of speed control)")
         if self.supervisor.governor_hunting_unexplained and not self._hunting_warned:
             self._report_governor_hunting(t, gas)
+
+    def _boost_as_used(self) -> dict:
+        """The readings the ECS validation judges: the boost as the loop uses it (measured x its correction factor).
+
+        The follow check compares the boost reading with its expected value over 40 s
+        (protection.toml [boost_validation] follow_lag). A factor put in force inside that span moves the
+        loop's target for the raw reading by 1 / CF - 1 (the EWG controller holds the corrected reading at
+        its setpoint): judged raw, a -5.9 % boost gain corrected 20 s after a gas loading ramp "moved +1.4 %
+        while the expected value moved +7.4 %" and was failed as frozen (campaign seed 2028, C2028-0133,
+        C2028-0331). A frozen reading times a constant factor is still frozen."""
+        cf = self.eds.correction_factors if self.eds is not None else {}
+        if "charge_air_pressure" not in cf or "charge_air_pressure" in self.supervisor.substitutes:
+            return self.measured
+        seen = dict(self.measured)
+        seen["charge_air_pressure"] = self.corrected.get("charge_air_pressure", self.measured["charge_air_pressure"])
+        return seen
 
     def _detune_governor(self) -> None:
         g = self._prot["governor_fallback"]
