@@ -1286,8 +1286,9 @@ class EngineDiagnostics(DriftCorrection):
 
         Compares the newest steady level with the latest earlier one of the same mode at least
         ``follow_load_change`` % MCR away: a reference that moved by ``follow_min_change`` or more
-        while the reading moved less than ``follow_ratio`` of it. A gain or offset fault follows
-        (ratio ~ its gain), a frozen sensor does not (ratio ~ 0)."""
+        while the reading moved less than ``follow_ratio`` of it, either way. A gain or offset fault follows
+        (ratio ~ its gain), a frozen sensor does not (ratio ~ 0); a bias that started between the two levels
+        may move the reading against its reference (ratio < 0), which a frozen reading cannot."""
         i = self.index.get(sensor)
         if i is None or len(self._levels) < 2:
             return None
@@ -1301,7 +1302,9 @@ class EngineDiagnostics(DriftCorrection):
             if abs(d_ref) < self.follow_min_change * abs(float(ref[i])):
                 return None
             ratio = d_read / d_ref
-            if ratio < self.follow_ratio:
+            # frozen: the reading stayed (|ratio| ~ 0); one that moved against its reference by more than
+            # follow_ratio of it is not frozen (a bias that started between the two levels: C2028-0601, -0835)
+            if abs(ratio) < self.follow_ratio:
                 return (f"load {l0:.0f} -> {load:.0f} %: its reference moved {d_ref / float(f0[i]) * 100:+.1f} %, "
                         f"the reading {d_read / float(r0[i]) * 100:+.1f} %")
             return None
