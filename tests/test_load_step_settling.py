@@ -44,10 +44,14 @@ def test_boost_gain_during_a_gas_load_step_is_corrected():
 
 
 @pytest.mark.slow
-def test_the_same_gas_load_step_without_the_bias_says_nothing():
+@pytest.mark.parametrize("case_id", ["C2028-0133", "C2028-0655"])
+def test_the_same_load_step_without_the_bias_says_nothing(case_id):
+    """C2028-0133 (gas, hot) and C2028-0655 (diesel 40.5 -> 75.5 %: its 35 s ramp outlasted the lag
+    monitor's 30 s load-change window, and the next window 'between load changes' took the end of the
+    ramp for a boost reading 1 s late)."""
     from dftwin.campaign.run import run_case
 
-    case = _drawn("C2028-0133")
+    case = _drawn(case_id)
     row = run_case(dataclasses.replace(case, id=case.id + "-healthy", family="healthy_profile", faults=(), truth=_HEALTHY))
     assert not row["false_any"], row["eds_said"]
     assert row["n_detections"] == 0 and row["n_corrections"] == 0 and row["n_ewg_imposed"] == 0

@@ -185,8 +185,11 @@ class LagMonitor:
             self._closed_t = t
         if self._every:
             self._cycles += 1
+            # (the whole span judged after the last change of the load: a loading ramp longer than the
+            # load-change window ends inside the next span, C2028-0655 healthy: a diesel 40 -> 76 % ramp of 35 s)
             if (not self._open and self._cycles % self._every == 0
-                    and t - self._closed_t >= self.window - 1e-9):
+                    and t - self._closed_t >= self.window - 1e-9
+                    and not (t - self._seen < self.window + self.max_lag - 1e-9)):
                 out += self._judge_between(t)
         return out
 
