@@ -22,8 +22,22 @@ against the meter noise) as expected value, and a *follow* check: over
 ``follow_min`` (per unit) while the reading's means moved less than
 ``follow_ratio`` of that: the reading does not respond to the valve (a frozen
 value with noise on top; the GVU integrator winds the valve away and the true
-pressure with it). Below ``min_valve_position`` the law of a nearly shut
-valve says little; there the *shut* check holds instead: the valve stayed
+pressure with it). A reading that *moved* within the window is live, whatever
+its means did: a gain or offset starting steps the reading away from the
+setpoint and the fast PI loop (Ti 0.57 s) pulls it back within a second, so
+its 1 s means end where they began while the valve estimate has moved by the
+bias. The follow check therefore calls a reading frozen only when the range of
+its ``follow_sub_mean`` means over the window is also below ``follow_ratio``
+of the estimate's move and below ``follow_live_sigma`` times their own noise
+(the reading's sample-to-sample noise, estimated from the median step between
+consecutive samples, robust to the one step a bias makes, divided by the square
+root of the samples per sub-mean). After a window in which the reading moved
+(so, or by more than ``follow_min`` between its 1 s means), the follow check
+waits the estimate's settling time (3 ``estimate_time_constant``) before it
+judges again: the filtered estimate is still converging on the new true
+pressure, while the loop has long brought the reading to its setpoint.
+
+Below ``min_valve_position`` the law of a nearly shut valve says little; there the *shut* check holds instead: the valve stayed
 shut for ``shut_time`` while the reading fell by less than ``shut_drop`` (per
 unit): the GAVs keep drawing gas from the manifold (0.6 m3: some 0.2 bar/s at
 25 % load), so a live reading falls and the PI loop opens the valve again
@@ -31,7 +45,12 @@ within a fraction of a second; a reading frozen (or biased) above the
 setpoint shuts the valve for good and starves the engine. A gain or offset within what a correction factor may fix
 moves with the valve and is left to the EDS; a static discrepancy beyond
 ``discrepancy`` (the largest deviation a correction factor may fix,
-``eds.toml [correction] max_deviation``) is a failure.
+``eds.toml [correction] max_deviation``) is a failure: after
+``discrepancy_time`` (the filtered estimate lags a fast true change), or at
+once when a single step of the reading, faster than the gas can move
+(``max_rate``), opened that discrepancy: the manifold pressure cannot jump,
+so the transmitter did (a gross gain or offset that would shut or open the
+valve wide within seconds).
 
 Thresholds: ``data/ess.toml [gas_pressure_validation]``. A failure latches;
 the ESS then requests a gas trip (``[sensor_failure]``): without a valid
@@ -45,6 +64,7 @@ from collections import deque
 from collections.abc import Mapping
 
 from dftwin.control.sensor_validation import ControlSensorCheck
+from dftwin.control.window_means import PairedMeans
 
 __all__ = ["manifold_pressure_from_gvu_valve", "GasManifoldPressureValidation"]
 
@@ -123,6 +143,15 @@ class GasManifoldPressureValidation:
         self.follow_min = float(c["follow_min"])
         self.follow_ratio = float(c["follow_ratio"])
         self.follow_confirm = int(c["follow_confirm"])
+        #: samples per sub-mean of the live-range test (at least one)
+        self._sub_n = max(1, round(float(c.get("follow_sub_mean", 0.1)) / self.dt))
+        self.follow_live_sigma = float(c.get("follow_live_sigma", 6.0))
+        self._sub_acc = [0.0, 0]
+        self._subs: deque[tuple[float, float]] = deque()
+        self._steps: deque[tuple[float, float]] = deque()
+        self._x_prev = math.nan
+        self._live_until = -math.inf
+        self._x_last = math.nan
         self.shut_time = float(c["shut_time"])
         self.shut_drop = float(c["shut_drop"])
         self._shut_since: float | None = None
@@ -134,18 +163,18 @@ class GasManifoldPressureValidation:
         self.failed: str | None = None
         self.detail = ""
         self.deviation = math.nan
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0: float | None = None
-        self._means: deque[tuple[float, float, float]] = deque()
+        self._means = PairedMeans()
         self._hits = 0
 
     def reset_estimate(self) -> None:
         """Forget the valve estimate and its means (after a mode change: the manifold was vented)."""
         self.estimate = math.nan
         self._t_est0 = None
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0 = None
         self._means.clear()
+        self._sub_acc = [0.0, 0]
+        self._subs.clear()
+        self._steps.clear()
+        self._x_prev = math.nan
         self._hits = 0
 
     def update(self, t: float, reading: float, raw_estimate: float, position: float,
@@ -192,6 +221,14 @@ class GasManifoldPressureValidation:
         kind = self.check.update(t, reading, est if ok else math.nan, est if ok else 1.0, ok)
         if kind:
             return self._fail(kind, self.check.deviation, self.check.detail)
+        prev, self._x_last = self._x_last, reading
+        if ok and math.isfinite(reading) and math.isfinite(prev) and abs(reading - prev) > self.check.max_step:
+            before, after = (prev - est) / est, (reading - est) / est
+            if abs(after) > self.check.discrepancy and abs(before) <= self.check.discrepancy:
+                return self._fail("discrepancy", after,
+                                  f"reading jumped {reading - prev:+.3f} bar in one step (the gas moves at most "
+                                  f"{self.check.max_step:.2f} bar) to {100 * after:+.1f} % from the GVU valve estimate "
+                                  f"(limit {100 * self.check.discrepancy:g} %)")
         if ok and math.isfinite(reading):
             return self._follow(t, reading, est)
         return None
@@ -220,26 +257,66 @@ class GasManifoldPressureValidation:
         self.failed, self.deviation, self.detail = kind, deviation, detail
         return kind
 
+    def _moved(self, t0: float, e: float, de: float) -> bool:
+        """The reading's sub-means since ``t0`` spanned more than a frozen reading's could.
+
+        Parameters
+        ----------
+        t0 : float
+            Start of the follow window [s].
+        e : float
+            Valve estimate [bar] (the per-unit scale).
+        de : float
+            The estimate's move over the window [per unit].
+
+        Returns
+        -------
+        bool
+            True when the range of the sub-means exceeds both ``follow_ratio`` x
+            ``|de|`` and ``follow_live_sigma`` sub-mean noise standard deviations.
+        """
+        xs = [m for (tt, m) in self._subs if tt >= t0 - 1e-9]
+        steps = sorted(d for (tt, d) in self._steps if tt >= t0 - 1e-9)
+        if len(xs) < 3 or len(steps) < 3:
+            return False
+        span = (max(xs) - min(xs)) / e
+        # Gaussian samples: |difference| of two has median 0.6745 * sqrt(2) sigma
+        sigma = steps[len(steps) // 2] / (0.6745 * math.sqrt(2.0)) / math.sqrt(self._sub_n) / e
+        return span > self.follow_ratio * abs(de) and span > self.follow_live_sigma * sigma
+
     def _follow(self, t: float, x: float, e: float) -> str | None:
-        a = self._acc
-        if self._acc_t0 is None:
-            self._acc_t0 = t
-        a[0] += x
-        a[1] += e
-        a[2] += 1
-        if t - self._acc_t0 < 1.0 - 1e-9:
+        if math.isfinite(self._x_prev):
+            self._steps.append((t, abs(x - self._x_prev)))
+            while self._steps[0][0] < t - self.follow_window - 1.5:
+                self._steps.popleft()
+        self._x_prev = x
+        sa = self._sub_acc
+        sa[0] += x
+        sa[1] += 1
+        if sa[1] >= self._sub_n:
+            self._subs.append((t, sa[0] / sa[1]))
+            self._sub_acc = [0.0, 0]
+            while self._subs and self._subs[0][0] < t - self.follow_window - 1.5:
+                self._subs.popleft()
+        pm = self._means
+        if not pm.add(t, x, e):
             return None
-        mx, me = a[0] / a[2], a[1] / a[2]
-        self._acc = [0.0, 0.0, 0]
-        self._acc_t0 = None
-        self._means.append((t, mx, me))
-        while self._means and self._means[0][0] < t - self.follow_window - 0.5:
-            self._means.popleft()
-        t0, x0, e0 = self._means[0]
+        pm.drop_before(t - self.follow_window - 0.5)
+        t0, x0, e0 = pm.means[0]
+        _, mx, me = pm.means[-1]
         if t - t0 < self.follow_window - 0.5:
             return None
         de, dx = (me - e0) / me, (mx - x0) / me
+        if abs(dx) > self.follow_min:
+            # the reading itself moved: the filtered estimate chases that move for its settling time
+            self._live_until, self._hits = t + self.settle, 0
+            return None
+        if t < self._live_until:
+            return None
         if abs(de) > self.follow_min and abs(dx) < self.follow_ratio * abs(de):
+            if self._moved(t0, me, de):
+                self._live_until, self._hits = t + self.settle, 0
+                return None
             self._hits += 1
             if self._hits >= self.follow_confirm:
                 return self._fail("frozen", (x - e) / e,
