@@ -90,3 +90,19 @@ def test_healthy_load_steps_every_30_s_say_nothing(mode, corner, seed):
     assert row["completed"] and not row["crash"], row.get("crash_reason")
     assert row["n_detections"] == 0 and row["n_corrections"] == 0 and row["n_ewg_imposed"] == 0, row["eds_said"]
     assert row["n_unexplained"] == 0 and row["n_alarms"] == 0 and not row["false_any"], row["eds_said"]
+
+
+@pytest.mark.slow
+def test_boost_offset_after_a_gas_down_step_keeps_its_factor_through_the_ewg_test():
+    """Campaign seed 13, C13-0367: +7.7 % boost offset during a gas ramp 86.4 -> 67.7 %. The EWG test
+    ~15 s after the ramp shows the bias on the reading; the ECS follow check, judging 40 s across the
+    ramp and the test, took that for a reading that does not follow and failed it as frozen. The check
+    restarts its span when the EWG test starts and ends (control/sensor_validation.restart_follow)."""
+    from dftwin.campaign.run import run_case
+
+    row = run_case(_drawn("C13-0367", seed=13))
+    assert row["isolated_ok"] and row["missing_cf"] == 0, row["eds_said"]
+    assert not [c for c in row["classifications"] if c.startswith("sensor_failure")], row["classifications"]
+    err = row["per_sensor_err"]["charge_air_pressure"]
+    assert abs(err["corrected_err_pct"]) < 1.0 and abs(err["measured_err_pct"]) > 5.0
+    assert row["n_wrong_corrections"] == 0

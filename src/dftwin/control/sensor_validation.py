@@ -116,6 +116,16 @@ class ControlSensorCheck:
         self._means = PairedMeans()
         self._follow_hits = 0
 
+    def restart_follow(self) -> None:
+        """Start the follow check's span again (an intervention changed how the reading relates to its expected value).
+
+        The EDS's EWG test drives the waste gate to its reference opening so that a biased boost reading
+        shows its bias: the reading then moves by the bias against its expected value, by design. Judged
+        across it together with a load ramp, a +7.7 % boost offset "moved -1.2 % while the expected value
+        moved -10.2 % in 40 s" and was failed as frozen (campaign seed 13, C13-0367)."""
+        self._means.clear()
+        self._follow_hits = 0
+
     def _fail(self, kind: str, deviation: float, detail: str) -> str:
         self.failed = kind
         self.deviation = deviation

@@ -268,6 +268,7 @@ class UnifiedDigitalSystem:
         self.loop_detections: list[dict] = []
         self._ramping = False
         self._hunting_warned = False
+        self._ewg_test_seen = False  # the EDS imposes the EWG (its boost test): seen at the last validation
         self._boost_ewg_hold: float | tuple | None = None  # the EWG map (or held opening) of a failed boost
         self._rec = None
 
@@ -500,6 +501,12 @@ class UnifiedDigitalSystem:
         cmd = getattr(tw, "ecs_commands", None)
         ewg = None if cmd is None else (float(cmd.waste_gate), float(tw._xs[EWG]))
         faulty = self._actuator_faulty()
+        imposing = self.eds is not None and "waste_gate_valve" in (getattr(self.eds, "imposed", None) or {})
+        if imposing != self._ewg_test_seen:  # the EDS's EWG test starts or ends: a new span for the boost follow check
+            self._ewg_test_seen = imposing
+            restart = getattr(self.supervisor.checks.get("charge_air_pressure"), "restart_follow", None)
+            if restart is not None:
+                restart()
         new = self.supervisor.update(t, self._boost_as_used(), float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
                                      speed_setpoint=tw.ecs.governor.setpoint, boost_reference=ref, ewg=ewg,
                                      ewg_follows="waste_gate_valve" not in faulty, plant_normal=not faulty,
