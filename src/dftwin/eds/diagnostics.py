@@ -30,6 +30,7 @@ See ``docs/eds.md`` for the flowchart in words and the state diagram.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -52,6 +53,7 @@ from .isolation import is_mechanical
 from .lag import LagMonitor
 from .monitoring import ZONE_NAMES, RingBuffer, ZoneRing
 from .noise_check import noise_test_from_config
+from .speed_cf_check import recheck_held_speed_cf, vet_speed_cf
 from .signatures import load_shipped
 from .state import (
     EPISODE_TRANSITIONS,
@@ -63,6 +65,7 @@ from .state import (
     judgement_trigger,
 )
 from .ewg_follow import load_boost_follow_check
+from .settling import load_settling_confirmation
 from .low_load import load_onset_covariances, onset_terms
 from .steady import SteadyDetector
 
@@ -140,6 +143,8 @@ class EngineDiagnostics(DriftCorrection):
                  action_interval: float | None = None) -> None:
         self.model = model
         self._pred_key: tuple | None = None
+        self._cond_key: tuple | None = None  # the last cycle's raw conditions and their (load, mode)
+        self._cond_load_mode = (_NAN, 0)
         self._pred: tuple = ({}, {})
         ek_path = None
         if isinstance(config, EdsConfig):
@@ -165,6 +170,10 @@ class EngineDiagnostics(DriftCorrection):
         self.detections: list[dict] = []
         self.corrections: list[dict] = []
         self.messages: list[dict] = []
+        #: The loop's check of an engine speed CF against the independent pickups
+        #: (:class:`dftwin.eds.speed_cf_check.SpeedCFCheck`; None: no pickups) and the failure it found.
+        self.speed_cf_check = None
+        self.speed_vote_failure: dict | None = None
         #: Correction factors withdrawn (the fault went away): ``dict(time, signal, factor, reason)``.
         self.withdrawals: list[dict] = []
         self._cf_info: dict[str, dict] = {}        # sensor -> time the factor in force was set, its records
@@ -225,6 +234,8 @@ class EngineDiagnostics(DriftCorrection):
         self._evidence = EvidenceTrend(self.hcfg.evidence_span, self.hcfg.evidence_z)
         #: the EWG test's follow check of the boost reading against the turbocharger speed (eds/ewg_follow.py)
         self._ewg_follow = load_boost_follow_check(raw, cfg.where)
+        #: the confirmation of a single-sensor fault while the engine settles (eds/settling.py)
+        self._settle_confirm = load_settling_confirmation(raw, cfg.where)
         self._ewg_follow_idx = (self.index.get("charge_air_pressure"), self.index.get("turbocharger_speed"))
         self._sigsets, _ = load_shipped(list(self.names))
         from ..uds.simulation import CALCULATED
@@ -287,6 +298,7 @@ class EngineDiagnostics(DriftCorrection):
         self._skip_rate = False  # set by an action: the next cycle skips the rate-of-change check
         self._extrapolated = False
         self._reported = np.zeros(n, np.int8)
+        self._reported_zero = self._reported  # (an array of reported zones known to be all normal: never written to)
         self._internal_error = False
         self._t = math.nan
         self._mode = 0
@@ -294,17 +306,16 @@ class EngineDiagnostics(DriftCorrection):
         self._ref, self._ma_val, self._ec, self._rd = nanv, nanv.copy(), nanv.copy(), nanv.copy()
         self._active = np.zeros(n, bool)
         self._nans = [_NAN] * n
+        self._getter = operator.itemgetter(*self.names) if n > 1 else None  # (_array's fast path)
         self._sd = None
         self._bands = None
         self._checkable_cache: dict = {}
         self._base_active_key: tuple | None = None
         self._first_demand: float | None = None
-        self._settle_hist: list[tuple[str, float, float]] = []
         self._base_active = np.zeros(n, bool)
         self._level = np.zeros(n, np.int8)
-        self._den2 = np.empty((2, n))  # EC / RD denominators of the cycle (_update)
-        self._den2_ref: np.ndarray | None = None
         self._zero_level = np.zeros(n, np.int8)
+        self._all_true, self._all_false = np.ones(n, bool).tobytes(), np.zeros(n, bool).tobytes()
 
     # ================================================================== public
     def update(self, t: float, readings: Mapping[str, float], conditions: Mapping[str, float],
@@ -316,8 +327,7 @@ class EngineDiagnostics(DriftCorrection):
         """
         events: list[dict] = []
         try:
-            with np.errstate(all="ignore"):  # NaN / inf readings are expected and classified
-                self._update(float(t), readings, conditions, actuators or {}, events)
+            self._update_quiet(float(t), readings, conditions, actuators or {}, events)
         except Exception as exc:  # a bug must not stop the engine's loop: report it once, suspend
             if not self._internal_error:
                 self._internal_error = True
@@ -421,6 +431,19 @@ class EngineDiagnostics(DriftCorrection):
     def _label(self, sensor: str) -> str:
         return self.knowledge.label(sensor)
 
+    @property
+    def _active(self) -> np.ndarray:
+        """The parameters judged this cycle: in the mode, above their floor, finite EC, not failed or excluded."""
+        a = self._active_val
+        if a is None:  # (the cycle found nothing failed or excluded: base & finite EC, formed on the first read)
+            base, ec = self._active_src
+            a = self._active_val = base & np.isfinite(ec)
+        return a
+
+    @_active.setter
+    def _active(self, value: np.ndarray) -> None:
+        self._active_val = value
+
     # ================================================================== one cycle
     def _update(self, t: float, readings, conditions, actuators, events) -> None:
         if not math.isfinite(t):
@@ -430,11 +453,19 @@ class EngineDiagnostics(DriftCorrection):
         names = self.names
         # ------------------------------------------------ conditions and reference
         try:
-            load = _num(conditions.get("load"))
-            mode_f = _num(conditions.get("mode"))
-        except AttributeError:
-            load = mode_f = _NAN
-        mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            ckey = tuple(map(conditions.get, _CONDITION_KEYS))
+        except Exception:  # noqa: BLE001 - no usable mapping: the general path below says why
+            ckey = None
+        if ckey is not None and ckey == self._cond_key:  # the same conditions as the last cycle: the same load, mode
+            load, mode = self._cond_load_mode
+        else:
+            try:
+                load = _num(conditions.get("load"))
+                mode_f = _num(conditions.get("mode"))
+            except AttributeError:
+                load = mode_f = _NAN
+            mode = int(round(mode_f)) if math.isfinite(mode_f) and int(round(mode_f)) in MODE_NAMES else 0
+            self._cond_key, self._cond_load_mode = ckey, (load, mode)
         ref_ok = False
         vals: Mapping = {}
         std: Mapping = {}
@@ -442,7 +473,7 @@ class EngineDiagnostics(DriftCorrection):
             try:
                 # the DD prediction is a pure function of the 7 conditions: at constant conditions
                 # (the steady state the EDS judges) the last one is reused, exactly
-                key = tuple(map(conditions.get, _CONDITION_KEYS))
+                key = ckey if ckey is not None else tuple(map(conditions.get, _CONDITION_KEYS))
                 if key == self._pred_key:
                     vals, std = self._pred
                     reused = True
@@ -450,7 +481,7 @@ class EngineDiagnostics(DriftCorrection):
                     vals, std = self.model.predict_one(conditions)
                     self._pred_key, self._pred = key, (vals, std)
                     reused = False
-                ref_ok = isinstance(vals, Mapping)
+                ref_ok = type(vals) is dict or isinstance(vals, Mapping)
             except Exception as exc:  # the model refuses these conditions: no judgement
                 reason = f"{type(exc).__name__}: {exc}"
             else:
@@ -490,16 +521,18 @@ class EngineDiagnostics(DriftCorrection):
         mode_active = self._mode_active[mode_key]
 
         # ------------------------------------------------ readings, failures
-        v = _array(readings, names, self._nans)
+        v = _array(readings, names, self._nans, self._getter)
         fin = np.isfinite(v)
         code = None
-        if np.count_nonzero(fin) != fin.size:
+        if fin.tobytes() != self._all_true:  # (a bytes comparison: a fraction of count_nonzero's cost)
             code = np.zeros(len(names), np.int8)
             for i in np.flatnonzero(~fin):
                 code[i] = MISSING if not isinstance(readings, Mapping) or names[i] not in readings else NAN
             v = np.where(fin, v, np.nan)  # inf -> NaN (classified, then ignored)
         if self.correction_factors:
             self._step_recheck(t, v, events)
+            if self.speed_cf_check is not None and "engine_speed" in self.correction_factors:
+                recheck_held_speed_cf(self, t, events)  # the ratio to the pickups' vote must stay steady
         if self._drift.tracks:
             self._drift_step(t, events)
         skip = self._skip_rate or (mode != 0 and self._steady.mode not in (None, mode))  # a mode transfer steps the ECS outputs
@@ -532,8 +565,7 @@ class EngineDiagnostics(DriftCorrection):
                 mode != self._steady.mode or not abs(load - self._steady.load) <= cfg.load_tolerance):
             self._release(t, events, f"{'mode' if mode != self._steady.mode else 'load'} changed while imposing: "
                                      "EWG controller re-activated, boost pressure check abandoned", "ewg_demand_changed")
-        self._ma.push(v)
-        ma = self._ma.mean()
+        ma = self._ma.push_mean(v)
         self._steady.update(t, load, mode, ma[self._key_idx])
         if self._first_demand is None:
             self._first_demand = self._steady.demand_since
@@ -548,26 +580,25 @@ class EngineDiagnostics(DriftCorrection):
         if self._noise_enabled and self._cycles % 10 == 0:
             self._noise_check(t, events)
         diff = ma - ref
-        # EC = |diff / (0.5 (ref + ma))| and RD = diff / ref in one division over a (2, n) denominator
-        # (|a| / |b| == |a / b| exactly in IEEE arithmetic; row 1 holds the reference while it is the same)
-        den = self._den2
-        if self._den2_ref is not ref:
-            den[1] = ref
-            self._den2_ref = ref
-        np.add(ref, ma, out=den[0])
-        np.multiply(den[0], 0.5, out=den[0])
-        q = diff / den
-        ec = np.abs(q[0])
-        rd = q[1]
+        # EC = |diff / (0.5 (ref + ma))| (|a| / |b| == |a / b| exactly in IEEE arithmetic) and RD = diff / ref
+        # (two plain divisions: cheaper than one broadcast over a (2, n) denominator)
+        ec = ref + ma
+        ec *= 0.5
+        np.divide(diff, ec, out=ec)
+        np.abs(ec, out=ec)
+        rd = diff / ref
         bk = mode_key
         if self._base_active_key != bk:  # parameters judged here (mode, floor): fixed while the reference is
             self._base_active = mode_active & (np.abs(ref) > self._floor)
             self._base_active_key = bk
-        active = self._base_active & np.isfinite(ec)
-        if self._fail._any_failed:
-            active &= self._fail.failed == 0
-        if self._status_failed or self._noisy:
-            active &= ~self._excluded_mask()
+        if self._fail._any_failed or self._status_failed or self._noisy:
+            active = self._base_active & np.isfinite(ec)
+            if self._fail._any_failed:
+                active &= self._fail.failed == 0
+            if self._status_failed or self._noisy:
+                active &= ~self._excluded_mask()
+        else:  # nothing failed or excluded: base & finite EC, formed when read (the _active property)
+            active = None
         if sd is None:
             normal, warning = self._normal, self._warning
         elif self._bands is not None:
@@ -577,7 +608,9 @@ class EngineDiagnostics(DriftCorrection):
             warning = np.fmax(self._warning, normal)
             self._bands = (normal, warning)
         over = ec > normal
-        if np.count_nonzero(over):
+        if over.tobytes() != self._all_false:
+            if active is None:
+                active = self._base_active & np.isfinite(ec)
             level = over.view(np.int8) + (ec > warning).view(np.int8)
             signed = np.where(rd < 0, -level, level)
             signed *= active
@@ -587,7 +620,8 @@ class EngineDiagnostics(DriftCorrection):
             n_dev = 0
         self._lev.push_row(signed, n_dev > 0)
         self._rdbuf.push(rd)
-        self._ma_val, self._ec, self._rd, self._active, self._level = ma, ec, rd, active, level
+        self._ma_val, self._ec, self._rd, self._active_val, self._level = ma, ec, rd, active, level
+        self._active_src = (self._base_active, ec)
         if self.episode.state is Episode.EWG_TEST and self._ewg_follow is not None and self._ewg_follow_idx[1] is not None:
             self._ewg_follow.update(t, float(ma[self._ewg_follow_idx[0]]), float(ma[self._ewg_follow_idx[1]]))
 
@@ -605,7 +639,7 @@ class EngineDiagnostics(DriftCorrection):
                        "deviation from the DD reference at steady state: " + ", ".join(devs) + ": diagnosis started")
 
         # ------------------------------------------------ transient / steady
-        steady = self._steady.steady and ref_ok and self._lev.full
+        steady = self._steady.steady and ref_ok and self._lev.count >= self._lev.size  # (the zone window full)
         was = self.judgement.state
         target = judgement_target(ref_ok, steady)
         if target is not was:
@@ -620,20 +654,27 @@ class EngineDiagnostics(DriftCorrection):
                 self._remember_level(mode)
             self._judge(t, events)
 
+    #: :meth:`_update` under ``np.errstate(all="ignore")``: NaN / inf readings are expected and classified
+    #: (errstate as a decorator: the error state set per call, thread-safe, without building the context
+    #: manager each cycle: about 1 us less than a ``with`` block; a subclass overriding ``_update`` wraps it again)
+    _update_quiet = np.errstate(all="ignore")(_update)
+
     # ================================================================== judgement at steady state
     def _judge(self, t: float, events) -> None:
-        names = self.names
-        d = self._lev.data
         if self._delay_pending:
             self._delay_confirm(t, events)
-        if self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows and not np.count_nonzero(self._reported):
+        if (self.episode.state is not Episode.EWG_TEST and not self._lev.nonzero_rows
+                and (self._reported is self._reported_zero or not np.count_nonzero(self._reported))):
             # every active parameter normal over the whole window (the healthy fast path)
             self._det_since = None
             self._winner = None
-            self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
+            if self._drift.tracks:
+                self._drift.confirm(t)  # the corrected readings agree with their reference: a drift line holds
             if self.episode.state is not Episode.WATCHING:
                 self._end_episode(t, events)
             return
+        names = self.names
+        d = self._lev.data
         mn = d.min(axis=0)
         mx = d.max(axis=0)
         active = self._active
@@ -650,6 +691,8 @@ class EngineDiagnostics(DriftCorrection):
                            f"{names[i]}: {ZONE_NAMES[z]} zone (RD {_pct(self._rd[i])}, EC {self._ec[i] * 100:.1f} %)",
                            zone=ZONE_NAMES[z], deviation=float(self._rd[i]))
             self._reported = rep.astype(np.int8)
+            if not np.count_nonzero(self._reported):
+                self._reported_zero = self._reported
         if self.episode.state is Episode.EWG_TEST:
             self._imposing_step(t, events)
             return
@@ -795,8 +838,6 @@ class EngineDiagnostics(DriftCorrection):
         # (the start of the EDS on a running engine is not a load change)
         settling = (since < hc.settle_after_load_change.get(mode_name, 0.0) - _EPS
                     and self.episode.state is not Episode.CORRECTED and self._steady.demand_since != self._first_demand)
-        if settling and self.episode.state is Episode.WATCHING:
-            return  # the slow loops (EWG, turbocharger) still settle after a load change: no judgement yet
         dec, act = self._decide(mode_name)
         if dec is None:
             return
@@ -915,25 +956,10 @@ class EngineDiagnostics(DriftCorrection):
 
         A sensor bias gives a constant error; a settling engine a decaying pattern, which a sensor (or a
         set of sensors) may fit for a moment. The winner's size must agree, within
-        max(settle_theta_fraction x |theta|, 3 sigma), with its size ``settle_confirm`` s earlier
-        (eds.toml [settling])."""
-        best = dec.best
-        if not (dec.isolated and best is not None and best.kind == "sensor" and best.theta):
-            self._settle_hist = []
-            return False
-        th, sg = float(best.theta[0]), float(best.sigma[0])
-        hist = self._settle_hist
-        if hist and hist[-1][0] != best.name:
-            hist.clear()
-        hist.append((best.name, t, th))
-        st = self.config.raw.get("settling", {})
-        confirm = float(st.get("confirm", 5.0))
-        frac = float(st.get("theta_fraction", 0.1))
-        old = [x for x in hist if t - x[1] >= confirm - _EPS]
-        if not old:
-            return False
-        del hist[: len(old) - 1]  # keep the latest one old enough and the newer ones
-        return abs(th - old[-1][2]) <= max(frac * abs(th), 3.0 * sg)
+        max(settle_theta_fraction x |theta|, 3 sigma), with its isolated fit ``settle_confirm`` s earlier
+        in the same settling period, the evidence pointing at it in between (eds/settling.py,
+        eds.toml [settling])."""
+        return self._settle_confirm.observe(t, self._steady.demand_since, dec)
 
     def _upstream(self, targets) -> str:
         """The sensor of ``targets`` feeding the most upstream controller (governor, EWG, GVU, none)."""
@@ -1142,7 +1168,7 @@ class EngineDiagnostics(DriftCorrection):
             self._after_action(t)
             return
         follow = self._ewg_follow
-        if follow is not None and follow.verdict == "late":
+        if follow is not None and follow.verdict in ("late", "inconsistent"):
             self._ewg_late(t, sensor, events)
             return
         if follow is not None and follow.pending:
@@ -1198,9 +1224,15 @@ class EngineDiagnostics(DriftCorrection):
         return base
 
     def _ewg_late(self, t: float, sensor: str, events) -> None:
-        """The boost reading did not follow the turbocharger at the imposed EWG opening: a late reading."""
+        """The boost reading did not follow the turbocharger at the imposed EWG opening: a late reading.
+
+        Also when it moved against the turbocharger (verdict "inconsistent"): a live boost reading cannot
+        oppose the compressor, so the reading shows an earlier state of the engine (a long delay in a
+        loop that drifted: campaign seed 3001 C3001-0093, -0255: 27.5 s, a wrong factor 0.982 before), or
+        the turbocharger speed reading is wrong; either way the evidence for a factor is not conclusive."""
         f = self._ewg_follow
         label = self._label(sensor)
+        against = f.verdict == "inconsistent"
         self._ep.excluded.add(sensor)
         if sensor not in self._delay_reported and sensor not in self._failed_sensors():
             self._delay_reported.add(sensor)
@@ -1210,8 +1242,11 @@ class EngineDiagnostics(DriftCorrection):
             self._emit(events, t, "EDS", "detection", sensor, "warning",
                        f"{label} reads late: at the imposed EWG opening the turbocharger speed moved "
                        f"{_pct(f.witness_change)}, which moves the boost {_pct(f.expected_change)}, but the reading "
-                       f"moved {_pct(f.reading_change)} in {f.grace:g} s: a slow transmitter (damping, impulse line) "
-                       f"or signal delay; no correction (a delay is not a bias); {self.knowledge.maintenance(sensor)}",
+                       f"moved {_pct(f.reading_change)} in {f.grace:g} s"
+                       + (" (against the compressor: it shows an earlier state of the engine, or the turbocharger "
+                          "speed reading is wrong)" if against else "")
+                       + f": a slow transmitter (damping, impulse line) or signal delay; no correction (a delay is not "
+                       f"a bias); {self.knowledge.maintenance(sensor)}",
                        message=True, classification="sensor_abnormality", failure="delay")
         self._release(t, events, f"{label} does not follow the engine at the reference EWG opening: no correction; "
                                  "EWG controller re-activated", "ewg_reading_late")
@@ -1302,8 +1337,9 @@ class EngineDiagnostics(DriftCorrection):
 
         Compares the newest steady level with the latest earlier one of the same mode at least
         ``follow_load_change`` % MCR away: a reference that moved by ``follow_min_change`` or more
-        while the reading moved less than ``follow_ratio`` of it. A gain or offset fault follows
-        (ratio ~ its gain), a frozen sensor does not (ratio ~ 0)."""
+        while the reading moved less than ``follow_ratio`` of it, either way. A gain or offset fault follows
+        (ratio ~ its gain), a frozen sensor does not (ratio ~ 0); a bias that started between the two levels
+        may move the reading against its reference (ratio < 0), which a frozen reading cannot."""
         i = self.index.get(sensor)
         if i is None or len(self._levels) < 2:
             return None
@@ -1317,7 +1353,9 @@ class EngineDiagnostics(DriftCorrection):
             if abs(d_ref) < self.follow_min_change * abs(float(ref[i])):
                 return None
             ratio = d_read / d_ref
-            if ratio < self.follow_ratio:
+            # frozen: the reading stayed (|ratio| ~ 0); one that moved against its reference by more than
+            # follow_ratio of it is not frozen (a bias that started between the two levels: C2028-0601, -0835)
+            if abs(ratio) < self.follow_ratio:
                 return (f"load {l0:.0f} -> {load:.0f} %: its reference moved {d_ref / float(f0[i]) * 100:+.1f} %, "
                         f"the reading {d_read / float(r0[i]) * 100:+.1f} %")
             return None
@@ -1337,6 +1375,10 @@ class EngineDiagnostics(DriftCorrection):
                            f"{self.knowledge.maintenance(sensor)}",
                            message=True, classification="sensor_failure", failure="not_following")
             return False
+        if sensor == "engine_speed" and self.speed_cf_check is not None:
+            cf = vet_speed_cf(self, t, cf, events=events, sigma=sigma)  # the independent pickups must agree
+            if cf is None:
+                return False
         total = self.correction_factors.get(sensor, 1.0) * cf
         if math.isfinite(cf) and not self._drift_before_update(t, sensor, cf, sigma, events):
             return False  # a drift past its limit: failed, never a correction factor
@@ -1554,8 +1596,16 @@ def _num(x) -> float:
         return _NAN
 
 
-def _array(d: Mapping, names, nans) -> np.ndarray:
-    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable)."""
+def _array(d: Mapping, names, nans, getter=None) -> np.ndarray:
+    """Values of ``names`` in ``d`` as a float array (NaN for missing or unusable).
+
+    ``getter``: ``operator.itemgetter(*names)`` (two or more names), the fast path for a plain
+    ``dict`` that holds every name (the same values; a missing one falls back to ``d.get``)."""
+    if getter is not None and type(d) is dict:
+        try:
+            return np.fromiter(getter(d), float, len(names))
+        except Exception:  # noqa: BLE001 - a name missing or a value unusable: the general path below
+            pass
     try:
         return np.fromiter(map(d.get, names, nans), float, len(names))
     except AttributeError:

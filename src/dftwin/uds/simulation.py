@@ -236,7 +236,7 @@ class UnifiedDigitalSystem:
                                                 ("fuel_rack", "gas_admission_valve", "waste_gate_valve", "gvu_valve")}))
         #: A new correction factor is ramped in over this time [s], so that the ECS sees no step.
         self.cf_ramp = cf_ramp
-        self._cf_state: dict[str, tuple[float, float, float]] = {}
+        self._cf_state: dict[str, tuple[float, float, float, float]] = {}
         #: A change of a factor in force by at most this (relative) acts at once, without the ramp: the
         #: EDS cycle's step of a factor following a drift (0.1 %/s x 0.1 s = 1e-4; 10x that margin).
         self.cf_follow_step = 1e-3
@@ -256,6 +256,10 @@ class UnifiedDigitalSystem:
         prot = load_protection_config(eng.protection)
         self._prot = prot
         self.supervisor = ControlSensorSupervisor(dt, scenario.seed, self.twin.ecs.waste_gate.table, prot)
+        if self.eds is not None:  # a speed CF must agree with the independent pickups (eds/speed_cf_check.py)
+            from ..eds.speed_cf_check import SpeedCFCheck, load_speed_cf_config
+
+            self.eds.speed_cf_check = SpeedCFCheck(load_speed_cf_config(), self.supervisor.pickups.agree)
         self.overspeed = OverspeedTrip(prot["overspeed_trip"])
         self.acceptance = LoadAcceptance(prot["load_acceptance"], scenario.load_at(0.0))
         pl = self.twin.plant
@@ -269,6 +273,7 @@ class UnifiedDigitalSystem:
         self.loop_detections: list[dict] = []
         self._ramping = False
         self._hunting_warned = False
+        self._ewg_test_seen = False  # the EDS imposes the EWG (its boost test): seen at the last validation
         self._boost_ewg_hold: float | tuple | None = None  # the EWG map (or held opening) of a failed boost
         self._rec = None
 
@@ -351,15 +356,16 @@ class UnifiedDigitalSystem:
             # a factor following a drift line moves by a few 1e-5 per EDS cycle: no step for the ECS to be
             # spared, it acts at once (a ramp restarted every cycle would make it lag the drift)
             small = st is not None and abs(target / now - 1.0) <= self.cf_follow_step
-            st = (target if small else now, target, t)
+            ramp = self.cf_ramp
+            st = (target if small else now, target, t, ramp)
             self._cf_state[sensor] = st
         return self._factor_now(t, st)
 
     def _factor_now(self, t: float, st) -> float:
-        f0, f1, t0 = st
-        if self.cf_ramp <= 0.0:
+        f0, f1, t0, ramp = st
+        if ramp <= 0.0:
             return f1
-        a = min(max((t - t0) / self.cf_ramp, 0.0), 1.0)
+        a = min(max((t - t0) / ramp, 0.0), 1.0)
         return f0 + (f1 - f0) * a
 
     def _measure(self, t: float, out: dict) -> None:
@@ -501,11 +507,21 @@ class UnifiedDigitalSystem:
         cmd = getattr(tw, "ecs_commands", None)
         ewg = None if cmd is None else (float(cmd.waste_gate), float(tw._xs[EWG]))
         faulty = self._actuator_faulty()
-        new = self.supervisor.update(t, self.measured, float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
+        imposing = self.eds is not None and "waste_gate_valve" in (getattr(self.eds, "imposed", None) or {})
+        if imposing != self._ewg_test_seen:  # the EDS's EWG test starts or ends: a new span for the boost follow check
+            self._ewg_test_seen = imposing
+            restart = getattr(self.supervisor.checks.get("charge_air_pressure"), "restart_follow", None)
+            if restart is not None:
+                restart()
+        new = self.supervisor.update(t, self._boost_as_used(), float(out["engine_speed"]), load=float(tw.load[0]), gas_mode=gas,
                                      speed_setpoint=tw.ecs.governor.setpoint, boost_reference=ref, ewg=ewg,
                                      ewg_follows="waste_gate_valve" not in faulty, plant_normal=not faulty,
                                      fuel_limited=bool(np.asarray(tw.ecs.governor.fuel_limited).reshape(-1)[0]),
                                      known_transient=self.actuator_watch.commanded_move(t))
+        if self.eds is not None and self.eds.speed_cf_check is not None:
+            pk = self.supervisor.pickups
+            self.eds.speed_cf_check.observe(t, self.measured.get("engine_speed", math.nan), pk.backup, pk.generator,
+                                            float(tw.ecs.governor.setpoint))
         for f in new:
             self._report_sensor_failure(f)
         if self.supervisor.safe_stop and self.shutdown_time is None:
@@ -517,6 +533,22 @@ class UnifiedDigitalSystem:
                 self.supervisor.governor_hunting_unexplained = False
             else:
                 self._report_governor_hunting(t, gas)
+
+    def _boost_as_used(self) -> dict:
+        """The readings the ECS validation judges: the boost as the loop uses it (measured x its correction factor).
+
+        The follow check compares the boost reading with its expected value over 40 s
+        (protection.toml [boost_validation] follow_lag). A factor put in force inside that span moves the
+        loop's target for the raw reading by 1 / CF - 1 (the EWG controller holds the corrected reading at
+        its setpoint): judged raw, a -5.9 % boost gain corrected 20 s after a gas loading ramp "moved +1.4 %
+        while the expected value moved +7.4 %" and was failed as frozen (campaign seed 2028, C2028-0133,
+        C2028-0331). A frozen reading times a constant factor is still frozen."""
+        cf = self.eds.correction_factors if self.eds is not None else {}
+        if "charge_air_pressure" not in cf or "charge_air_pressure" in self.supervisor.substitutes:
+            return self.measured
+        seen = dict(self.measured)
+        seen["charge_air_pressure"] = self.corrected.get("charge_air_pressure", self.measured["charge_air_pressure"])
+        return seen
 
     def _detune_governor(self) -> None:
         g = self._prot["governor_fallback"]
@@ -740,7 +772,25 @@ class UnifiedDigitalSystem:
         self._drift_failed_sensors(t)
         self._late_control_sensors(t)
         self._noisy_speed_sensor(t)
+        self._speed_vote_failure(t)
         self._correct(t)  # a new correction factor acts from this step on
+
+    def _speed_vote_failure(self, t: float) -> None:
+        """The speed reading the EDS found contradicted by the independent pickups (a delayed or hunting
+        reading, eds/speed_cf_check.py) runs on its substitute, the pickups' vote, from now on."""
+        got = getattr(self.eds, "speed_vote_failure", None)
+        sup = self.supervisor
+        if got is None or sup.failed("engine_speed"):
+            return
+        new = sup.declare_failed(t, "engine_speed", got["kind"], math.nan, got["detail"])
+        if new is None:
+            return
+        msg = (f"engine_speed: control sensor failed against the independent speed pickups ({got['kind']}, EDS): the ECS "
+               "runs on the 2-of-3 vote of the independent speed pickups, no correction factor")
+        self._emit({"time": t, "source": "ECS", "kind": "substitute", "signal": "engine_speed", "severity": "alarm",
+                    "message": msg, "failure": got["kind"]})
+        self._ams_external(t, "engine_speed_sensor_failure", "engine_speed", "alarm", msg)
+        self.eds.set_sensor_status("engine_speed", "failed", got["kind"], t=t)
 
     def _noisy_speed_sensor(self, t: float) -> None:
         """The governor's speed pickup the EDS found noisy (its correction factor dropped) runs on its
