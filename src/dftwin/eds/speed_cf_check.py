@@ -226,10 +226,8 @@ class SpeedCFCheck:
                 return Verdict("unknown", detail="no vote of the independent pickups (they disagree, or none)")
             return Verdict("wait", detail=f"{span:.1f} s since the last step of the reading against the pickups, "
                                           f"{c.min_window:g} s needed")
-        t = np.array([x[0] for x in w])
         r = np.array([x[1] for x in w])
         v = np.array([x[2] for x in w])
-        n = np.array([x[3] for x in w], float)
         delay, why = self._delay()
         if math.isfinite(delay):
             return Verdict("failed", ratio=float(v[-1] / r[-1]), kind="delay", detail=why, delay=delay)
@@ -306,7 +304,7 @@ class SpeedCFCheck:
         does not matter): a delay when
         one shift of at least ``min_delay`` fits at most a quarter as badly as no shift, and the reading
         moves (its range at least 10x the resolution). Not ``strict`` (naming the kind of a reading already
-        found not steady): half as badly, a range of 3x the resolution.""" 
+        found not steady): half as badly, a range of 3x the resolution."""
         c = self.cfg
         stretch = self._window(length=0.5 * c.history)  # the other half: the shifts
         blocks = [x for x in self._blocks]
