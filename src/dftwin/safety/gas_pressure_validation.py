@@ -143,13 +143,9 @@ class GasManifoldPressureValidation:
         self.follow_min = float(c["follow_min"])
         self.follow_ratio = float(c["follow_ratio"])
         self.follow_confirm = int(c["follow_confirm"])
-        #: samples per sub-mean of the live-range test (at least one)
-        self._sub_n = max(1, round(float(c.get("follow_sub_mean", 0.1)) / self.dt))
         self.follow_live_sigma = float(c.get("follow_live_sigma", 6.0))
-        self._sub_acc = [0.0, 0]
-        self._subs: deque[tuple[float, float]] = deque()
-        self._steps: deque[tuple[float, float]] = deque()
-        self._x_prev = math.nan
+        self._range = _ReadingRange(max(1, round(float(c.get("follow_sub_mean", 0.1)) / self.dt)),
+                                    self.follow_window + 1.5)
         self._live_until = -math.inf
         self._x_last = math.nan
         self.shut_time = float(c["shut_time"])
@@ -171,10 +167,7 @@ class GasManifoldPressureValidation:
         self.estimate = math.nan
         self._t_est0 = None
         self._means.clear()
-        self._sub_acc = [0.0, 0]
-        self._subs.clear()
-        self._steps.clear()
-        self._x_prev = math.nan
+        self._range.clear()
         self._hits = 0
 
     def update(self, t: float, reading: float, raw_estimate: float, position: float,
@@ -275,29 +268,13 @@ class GasManifoldPressureValidation:
             True when the range of the sub-means exceeds both ``follow_ratio`` x
             ``|de|`` and ``follow_live_sigma`` sub-mean noise standard deviations.
         """
-        xs = [m for (tt, m) in self._subs if tt >= t0 - 1e-9]
-        steps = sorted(d for (tt, d) in self._steps if tt >= t0 - 1e-9)
-        if len(xs) < 3 or len(steps) < 3:
+        span, sigma = self._range.since(t0)
+        if not math.isfinite(span):
             return False
-        span = (max(xs) - min(xs)) / e
-        # Gaussian samples: |difference| of two has median 0.6745 * sqrt(2) sigma
-        sigma = steps[len(steps) // 2] / (0.6745 * math.sqrt(2.0)) / math.sqrt(self._sub_n) / e
-        return span > self.follow_ratio * abs(de) and span > self.follow_live_sigma * sigma
+        return span / e > self.follow_ratio * abs(de) and span > self.follow_live_sigma * sigma
 
     def _follow(self, t: float, x: float, e: float) -> str | None:
-        if math.isfinite(self._x_prev):
-            self._steps.append((t, abs(x - self._x_prev)))
-            while self._steps[0][0] < t - self.follow_window - 1.5:
-                self._steps.popleft()
-        self._x_prev = x
-        sa = self._sub_acc
-        sa[0] += x
-        sa[1] += 1
-        if sa[1] >= self._sub_n:
-            self._subs.append((t, sa[0] / sa[1]))
-            self._sub_acc = [0.0, 0]
-            while self._subs and self._subs[0][0] < t - self.follow_window - 1.5:
-                self._subs.popleft()
+        self._range.add(t, x)
         pm = self._means
         if not pm.add(t, x, e):
             return None
@@ -325,3 +302,55 @@ class GasManifoldPressureValidation:
         else:
             self._hits = 0
         return None
+
+
+class _ReadingRange:
+    """Short means of a reading and its sample-to-sample steps, for the live-range test.
+
+    Parameters
+    ----------
+    sub_n : int
+        Samples per sub-mean.
+    keep : float
+        How long sub-means and steps are kept [s].
+    """
+
+    def __init__(self, sub_n: int, keep: float) -> None:
+        self.sub_n = sub_n
+        self.keep = keep
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget everything."""
+        self._sum, self._n = 0.0, 0
+        self._subs: deque[tuple[float, float]] = deque()
+        self._steps: deque[tuple[float, float]] = deque()
+        self._prev = math.nan
+
+    def add(self, t: float, x: float) -> None:
+        """One sample ``x`` [bar] at ``t`` [s]."""
+        if math.isfinite(self._prev):
+            self._steps.append((t, abs(x - self._prev)))
+            while self._steps[0][0] < t - self.keep:
+                self._steps.popleft()
+        self._prev = x
+        self._sum += x
+        self._n += 1
+        if self._n >= self.sub_n:
+            self._subs.append((t, self._sum / self._n))
+            self._sum, self._n = 0.0, 0
+            while self._subs and self._subs[0][0] < t - self.keep:
+                self._subs.popleft()
+
+    def since(self, t0: float) -> tuple[float, float]:
+        """Range of the sub-means since ``t0`` and their noise standard deviation [bar] (NaN, NaN: too few).
+
+        The noise is the samples' (median |step| of Gaussian samples is 0.6745 sqrt(2) sigma, robust to the
+        one step a bias makes) over the square root of the samples per sub-mean.
+        """
+        xs = [m for (tt, m) in self._subs if tt >= t0 - 1e-9]
+        steps = sorted(d for (tt, d) in self._steps if tt >= t0 - 1e-9)
+        if len(xs) < 3 or len(steps) < 3:
+            return math.nan, math.nan
+        sigma = steps[len(steps) // 2] / (0.6745 * math.sqrt(2.0)) / math.sqrt(self.sub_n)
+        return max(xs) - min(xs), sigma
